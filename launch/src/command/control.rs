@@ -1,0 +1,91 @@
+//! `predator status`, `restart` and `stop`: requests to a running launcher.
+
+use std::time::Duration;
+
+use predator_messages::{
+    fixed_text, text_of, ControlRequest, COMMAND_RESTART, COMMAND_STATUS, COMMAND_STOP,
+};
+use predator_runtime::Instance;
+
+use crate::control;
+use crate::report::{self, NodeLine};
+
+/// How long a status or stop request may take.
+const QUICK: Duration = Duration::from_secs(5);
+/// How long a restart may take: the node gets its stop timeout, then a new process starts.
+const RESTART: Duration = Duration::from_secs(75);
+
+/// `predator status`.
+pub fn status(instance: &Instance, json: bool) -> anyhow::Result<()> {
+    let reply = control::call(
+        instance,
+        ControlRequest {
+            command: COMMAND_STATUS,
+            ..ControlRequest::default()
+        },
+        QUICK,
+    )?;
+    control::check(&reply)?;
+    let nodes = &reply.nodes[..reply.node_count as usize];
+    if json {
+        let lines: Vec<_> = nodes.iter().map(NodeLine::of).collect();
+        let v = serde_json::json!({
+            "instance": instance.name(),
+            "launcher_pid": reply.launcher_pid,
+            "uptime_s": reply.uptime_ms as f64 / 1000.0,
+            "nodes": lines,
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "instance `{}` (launcher pid {}, up {:.1} s)",
+            instance.name(),
+            reply.launcher_pid,
+            reply.uptime_ms as f64 / 1000.0
+        );
+        print!("{}", report::table(nodes));
+    }
+    Ok(())
+}
+
+/// `predator restart NODE`.
+pub fn restart(instance: &Instance, node: &str) -> anyhow::Result<()> {
+    let reply = control::call(
+        instance,
+        ControlRequest {
+            command: COMMAND_RESTART,
+            node: fixed_text(node),
+            ..ControlRequest::default()
+        },
+        RESTART,
+    )?;
+    control::check(&reply)?;
+    println!("{}", text_of(&reply.message));
+    Ok(())
+}
+
+/// `predator stop`.
+pub fn stop(instance: &Instance) -> anyhow::Result<()> {
+    let reply = control::call(
+        instance,
+        ControlRequest {
+            command: COMMAND_STOP,
+            ..ControlRequest::default()
+        },
+        QUICK,
+    )?;
+    control::check(&reply)?;
+    // The launcher answers before it stops the nodes; wait until it is gone.
+    let deadline = std::time::Instant::now() + Duration::from_secs(70);
+    while crate::registry::running()
+        .iter()
+        .any(|e| e.name == instance.name())
+    {
+        if std::time::Instant::now() >= deadline {
+            anyhow::bail!("instance `{}` is still stopping", instance.name());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    println!("stopped instance `{}`", instance.name());
+    Ok(())
+}

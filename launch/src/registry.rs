@@ -1,0 +1,88 @@
+//! Which instances run on this machine: each launcher leaves a small file while it runs, so
+//! `predator status` without `--name` finds the one instance there is.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use serde::{Deserialize, Serialize};
+
+use crate::process;
+
+/// What a running launcher records about itself.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Entry {
+    /// The instance name.
+    pub name: String,
+    /// The launcher's pid.
+    pub pid: u32,
+    /// The launch config it runs.
+    pub config: String,
+}
+
+/// The folder of the records: `$XDG_RUNTIME_DIR/predator`, else `/tmp/predator-<uid>`.
+pub fn dir() -> PathBuf {
+    match std::env::var_os("XDG_RUNTIME_DIR") {
+        Some(d) => PathBuf::from(d).join("predator"),
+        None => {
+            std::env::temp_dir().join(format!("predator-{}", rustix::process::getuid().as_raw()))
+        }
+    }
+}
+
+/// Records `entry`; the record goes away with [`Registration`]'s drop.
+pub fn register(entry: &Entry) -> anyhow::Result<Registration> {
+    let dir = dir();
+    std::fs::create_dir_all(&dir)?;
+    let path = dir.join(format!("{}.json", entry.name));
+    std::fs::write(&path, serde_json::to_vec(entry)?)?;
+    Ok(Registration { path })
+}
+
+/// Removes its record when dropped.
+pub struct Registration {
+    path: PathBuf,
+}
+
+impl Drop for Registration {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// The instances whose launcher is alive (records of dead launchers are removed).
+pub fn running() -> Vec<Entry> {
+    let Ok(read) = std::fs::read_dir(dir()) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for file in read.flatten() {
+        let Ok(bytes) = std::fs::read(file.path()) else {
+            continue;
+        };
+        match serde_json::from_slice::<Entry>(&bytes) {
+            Ok(e) if process::alive(e.pid) => out.push(e),
+            _ => {
+                let _ = std::fs::remove_file(file.path());
+            }
+        }
+    }
+    out.sort_by(|a, b| a.name.cmp(&b.name));
+    out
+}
+
+/// The instance a control command talks to: `name` when given, else the only running one.
+pub fn resolve(name: Option<&str>) -> anyhow::Result<String> {
+    if let Some(n) = name {
+        return Ok(n.to_string());
+    }
+    let running = running();
+    match running.as_slice() {
+        [one] => Ok(one.name.clone()),
+        [] => bail!("no predator instance is running (start one with `predator launch CONFIG`, or name it with --name)"),
+        many => bail!(
+            "{} instances are running ({}): choose one with --name",
+            many.len(),
+            many.iter().map(|e| e.name.as_str()).collect::<Vec<_>>().join(", ")
+        ),
+    }
+}

@@ -1,0 +1,103 @@
+//! The stages built into `predator`: their names, parameter checks and entry points.
+//!
+//! A stage is absent from this table until it is really built; a config naming it gets an
+//! "unknown stage" error, never a stand-in.
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+
+/// Why a stage's `params` table was refused.
+#[derive(Debug)]
+pub enum ParamsError {
+    /// Not the shape of the stage's parameter type (unknown key, wrong type).
+    Toml(toml::de::Error),
+    /// The right shape, but a value out of range.
+    Invalid {
+        /// The parameter, as spelled in the config.
+        parameter: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// A stage built into `predator`.
+pub struct BuiltinStage {
+    /// The name a launch config uses (`stage = "sensor"`).
+    pub name: &'static str,
+    /// One line for `--help` and errors.
+    pub about: &'static str,
+    /// Checks a `params` table and returns it as JSON for the node process.
+    pub check_params: fn(toml::de::Deserializer<'_>) -> Result<String, ParamsError>,
+    /// Runs the stage in this process (`predator node STAGE`), with its params as JSON.
+    pub run: fn(&str) -> anyhow::Result<()>,
+}
+
+fn check<P: DeserializeOwned + Serialize>(
+    de: toml::de::Deserializer<'_>,
+    validate: impl FnOnce(&P) -> Result<(), (String, String)>,
+) -> Result<String, ParamsError> {
+    let params = P::deserialize(de).map_err(ParamsError::Toml)?;
+    validate(&params)
+        .map_err(|(parameter, message)| ParamsError::Invalid { parameter, message })?;
+    serde_json::to_string(&params).map_err(|e| ParamsError::Invalid {
+        parameter: String::new(),
+        message: e.to_string(),
+    })
+}
+
+fn check_sensor(de: toml::de::Deserializer<'_>) -> Result<String, ParamsError> {
+    check::<predator_sensor::SensorParams>(de, |p| {
+        p.validate().map_err(|e| {
+            let parameter = match &e {
+                predator_sensor::SensorError::Synthetic(s) => synthetic_param(s),
+                #[allow(unreachable_patterns)] // SensorError is #[non_exhaustive]
+                _ => "source",
+            };
+            (parameter.to_string(), e.to_string())
+        })
+    })
+}
+
+fn synthetic_param(e: &predator_sensor::SyntheticError) -> &'static str {
+    use predator_sensor::SyntheticError as E;
+    match e {
+        E::NotFinite { param, .. } | E::NotPositive { param, .. } | E::OutOfRange { param, .. } => {
+            param
+        }
+        #[allow(unreachable_patterns)] // #[non_exhaustive]
+        _ => "source",
+    }
+}
+
+fn check_accumulator(de: toml::de::Deserializer<'_>) -> Result<String, ParamsError> {
+    check::<predator_accumulator::AccumulatorParams>(de, |p| {
+        p.validate()
+            .map_err(|e| (e.parameter().to_string(), e.to_string()))
+    })
+}
+
+/// Every built-in stage, in pipeline order.
+pub const STAGES: &[BuiltinStage] = &[
+    BuiltinStage {
+        name: "sensor",
+        about: "produces DVS event batches (source = \"synthetic\": a deterministic moving prey)",
+        check_params: check_sensor,
+        run: |params| Ok(predator_sensor::node::run(params)?),
+    },
+    BuiltinStage {
+        name: "accumulator",
+        about: "turns DVS events into CNN inputs (5k-event histograms as PRED18)",
+        check_params: check_accumulator,
+        run: |params| Ok(predator_accumulator::node::run(params)?),
+    },
+];
+
+/// The built-in stage called `name`.
+pub fn find(name: &str) -> Option<&'static BuiltinStage> {
+    STAGES.iter().find(|s| s.name == name)
+}
+
+/// The names of the built-in stages.
+pub fn names() -> Vec<&'static str> {
+    STAGES.iter().map(|s| s.name).collect()
+}

@@ -1,0 +1,57 @@
+//! Quality of service of each topic, in one place so that creators and openers never disagree
+//! (a mismatch is an open error in iceoryx2).
+
+/// Settings a stage uses to create (or open) a publish-subscribe service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TopicQos {
+    /// Samples a late joiner receives on connecting.
+    pub history: usize,
+    /// Largest subscriber buffer; readers may ask for less (a probe asks for what it needs).
+    pub subscriber_max_buffer: usize,
+    /// Readers at once (stages, probes, recorders).
+    pub max_subscribers: usize,
+    /// Writers at once (two, so a restarted stage can come up while the old one is cleaned).
+    pub max_publishers: usize,
+    /// Largest number of events a batch holds (slices only; 0 for fixed-size payloads).
+    pub max_slice_len: usize,
+}
+
+/// Every stage output: newest wins, nothing ever blocks on a slow reader.
+pub const STAGE_QOS: TopicQos = TopicQos {
+    history: 1,
+    subscriber_max_buffer: 32,
+    max_subscribers: 8,
+    max_publishers: 2,
+    max_slice_len: 0,
+};
+
+/// DVS event batches: like [`STAGE_QOS`], with a bounded batch size.
+pub const EVENTS_QOS: TopicQos = TopicQos {
+    max_slice_len: MAX_EVENTS_PER_BATCH,
+    ..STAGE_QOS
+};
+
+/// Node counters: every node of an instance publishes on one service.
+pub const STATS_QOS: TopicQos = TopicQos {
+    history: 0,
+    subscriber_max_buffer: 64,
+    max_subscribers: 4,
+    max_publishers: 32,
+    max_slice_len: 0,
+};
+
+/// Largest DVS event batch; sources split larger bursts.
+pub const MAX_EVENTS_PER_BATCH: usize = 8192;
+
+/// Most nodes in one launch config.
+pub const MAX_NODES: usize = 16;
+
+/// Most iceoryx2 nodes in one instance (stage nodes, the launcher, probes, control clients).
+pub const MAX_IOX2_NODES: usize = 64;
+
+/// Event id: a sample was published.
+pub const EVENT_SAMPLE: usize = 1;
+/// Event id: a notifier was dropped (its stage stopped cleanly).
+pub const EVENT_NOTIFIER_DROPPED: usize = 2;
+/// Event id: a notifier's process died.
+pub const EVENT_NOTIFIER_DEAD: usize = 3;

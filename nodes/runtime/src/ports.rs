@@ -1,0 +1,274 @@
+//! Typed input and output ports that stamp, count and notify.
+
+use std::cell::Cell;
+use std::rc::Rc;
+use std::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{AllocationStrategy, EventId};
+use iceoryx2::sample::Sample;
+use iceoryx2::service::Service;
+use predator_messages::{
+    DvsEvent, EventBatchHeader, Stamp, EVENT_NOTIFIER_DEAD, EVENT_NOTIFIER_DROPPED, EVENT_SAMPLE,
+    MAX_EVENTS_PER_BATCH,
+};
+
+use crate::stats::{Counters, SeqTracker};
+use crate::{clock, Payload, RuntimeError};
+
+/// Something the stage loop can sleep on: an input's event listener and its deadline.
+pub trait Wakeable<S: Service> {
+    /// The listener whose events wake the loop.
+    fn listener(&self) -> &Listener<S>;
+    /// How long the input may stay silent before it is reported stale.
+    fn deadline(&self) -> Option<Duration>;
+    /// The full service name, for messages.
+    fn service(&self) -> &str;
+}
+
+/// Takes the pending events of `listener`; logs when the upstream stage stopped or died.
+pub(crate) fn consume_events<S: Service>(listener: &Listener<S>, service: &str) {
+    let result = listener.try_wait(|activation| match activation.id.as_value() {
+        EVENT_NOTIFIER_DEAD => tracing::warn!(service, "the publisher of this input died"),
+        EVENT_NOTIFIER_DROPPED => tracing::info!(service, "the publisher of this input stopped"),
+        _ => {}
+    });
+    if let Err(e) = result {
+        tracing::warn!(service, error = ?e, "cannot read input events");
+    }
+}
+
+/// Publishes fixed-size messages of type `T`.
+pub struct Output<S: Service, T: Payload> {
+    pub(crate) service: String,
+    pub(crate) publisher: Publisher<S, T, ()>,
+    pub(crate) notifier: Notifier<S>,
+    pub(crate) seq: Cell<u64>,
+    pub(crate) counters: Rc<Counters>,
+}
+
+impl<S: Service, T: Payload> Output<S, T> {
+    /// Loans a slot in shared memory, lets `fill` write the message in place, sets its stamp
+    /// (the next `seq`, `origin`'s sensor and host time, now as publish time), sends it and wakes
+    /// the readers. Returns the `seq` sent.
+    ///
+    /// `fill` gets the slot as it is: it must write every field readers use (the stamp is
+    /// written after it).
+    pub fn publish(&self, origin: &Stamp, fill: impl FnOnce(&mut T)) -> Result<u64, RuntimeError> {
+        let mut slot = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| RuntimeError::iox("loan a sample on", &self.service, e))?;
+        // SAFETY: the slot is shared memory mapped from a file, so each of its bytes holds a value
+        // (zero from the kernel or an earlier sample), and `T: Payload` guarantees that every bit
+        // pattern is a valid `T`. No reference to it escapes `fill`.
+        let message: &mut T = unsafe { &mut *slot.payload_mut().as_mut_ptr() };
+        fill(message);
+        let seq = self.seq.get();
+        *message.stamp_mut() = Stamp {
+            seq,
+            origin_t_us: origin.origin_t_us,
+            origin_host_ns: origin.origin_host_ns,
+            published_host_ns: clock::now_host_ns(),
+        };
+        // SAFETY: every byte of the slot is initialised (see above) and the message is valid.
+        let slot = unsafe { slot.assume_init() };
+        slot.send()
+            .map_err(|e| RuntimeError::iox("send on", &self.service, e))?;
+        self.notifier
+            .notify_with_custom_event_id(EventId::new(EVENT_SAMPLE))
+            .map_err(|e| RuntimeError::iox("notify on", &self.service, e))?;
+        self.seq.set(seq + 1);
+        self.counters.published(origin.origin_host_ns);
+        Ok(seq)
+    }
+
+    /// The full service name.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+/// Publishes DVS event batches.
+pub struct EventOutput<S: Service> {
+    pub(crate) service: String,
+    pub(crate) publisher: Publisher<S, [DvsEvent], EventBatchHeader>,
+    pub(crate) notifier: Notifier<S>,
+    pub(crate) seq: Cell<u64>,
+    pub(crate) counters: Rc<Counters>,
+}
+
+impl<S: Service> EventOutput<S> {
+    /// The allocation every event publisher uses: room for the largest batch from the start, so a
+    /// reader never has to follow a growing segment.
+    pub(crate) const ALLOCATION: AllocationStrategy = AllocationStrategy::Static;
+    /// Largest batch [`Self::publish`] takes.
+    pub const MAX_EVENTS: usize = MAX_EVENTS_PER_BATCH;
+
+    /// Sends `events` (time-ordered, at most [`Self::MAX_EVENTS`]) with `header` (its stamp is
+    /// replaced by the next `seq` and `origin`). Returns the `seq` sent.
+    pub fn publish(
+        &self,
+        header: EventBatchHeader,
+        origin: &Stamp,
+        events: &[DvsEvent],
+    ) -> Result<u64, RuntimeError> {
+        let mut slot = self
+            .publisher
+            .loan_slice_uninit(events.len())
+            .map_err(|e| RuntimeError::iox("loan an event batch on", &self.service, e))?;
+        let seq = self.seq.get();
+        *slot.user_header_mut() = EventBatchHeader {
+            stamp: Stamp {
+                seq,
+                origin_t_us: origin.origin_t_us,
+                origin_host_ns: origin.origin_host_ns,
+                published_host_ns: clock::now_host_ns(),
+            },
+            ..header
+        };
+        let slot = slot.write_from_slice(events);
+        slot.send()
+            .map_err(|e| RuntimeError::iox("send on", &self.service, e))?;
+        self.notifier
+            .notify_with_custom_event_id(EventId::new(EVENT_SAMPLE))
+            .map_err(|e| RuntimeError::iox("notify on", &self.service, e))?;
+        self.seq.set(seq + 1);
+        self.counters.published(origin.origin_host_ns);
+        Ok(seq)
+    }
+
+    /// The full service name.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+/// Receives fixed-size messages of type `T`.
+pub struct Input<S: Service, T: Payload> {
+    pub(crate) service: String,
+    pub(crate) subscriber: Subscriber<S, T, ()>,
+    pub(crate) listener: Listener<S>,
+    pub(crate) deadline: Option<Duration>,
+    pub(crate) seq: Cell<SeqTracker>,
+    pub(crate) counters: Rc<Counters>,
+}
+
+impl<S: Service, T: Payload> Input<S, T> {
+    fn take(&self) -> Result<Option<Sample<S, T, ()>>, RuntimeError> {
+        let sample = self
+            .subscriber
+            .receive()
+            .map_err(|e| RuntimeError::iox("receive on", &self.service, e))?;
+        if let Some(s) = &sample {
+            let stamp = *s.payload().stamp();
+            let mut tracker = self.seq.get();
+            let gap = tracker.observe(stamp.seq);
+            self.seq.set(tracker);
+            self.counters.received(&stamp, gap);
+        }
+        Ok(sample)
+    }
+
+    /// Hands each waiting sample, oldest first, to `f`; at most `max` of them, so one busy input
+    /// cannot starve the loop's timers. Returns how many.
+    pub fn drain(&self, max: usize, mut f: impl FnMut(&T)) -> Result<usize, RuntimeError> {
+        let mut n = 0;
+        while n < max {
+            match self.take()? {
+                Some(sample) => f(sample.payload()),
+                None => break,
+            }
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// The newest waiting sample; older waiting ones are counted as dropped. For stages that
+    /// must keep up (inference) rather than see everything.
+    pub fn newest(&self) -> Result<Option<Sample<S, T, ()>>, RuntimeError> {
+        let mut newest = None;
+        while let Some(sample) = self.take()? {
+            if newest.replace(sample).is_some() {
+                self.counters.discarded(1);
+            }
+        }
+        Ok(newest)
+    }
+
+    /// The full service name.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+impl<S: Service, T: Payload> Wakeable<S> for Input<S, T> {
+    fn listener(&self) -> &Listener<S> {
+        &self.listener
+    }
+    fn deadline(&self) -> Option<Duration> {
+        self.deadline
+    }
+    fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+/// Receives DVS event batches.
+pub struct EventInput<S: Service> {
+    pub(crate) service: String,
+    pub(crate) subscriber: Subscriber<S, [DvsEvent], EventBatchHeader>,
+    pub(crate) listener: Listener<S>,
+    pub(crate) deadline: Option<Duration>,
+    pub(crate) seq: Cell<SeqTracker>,
+    pub(crate) counters: Rc<Counters>,
+}
+
+impl<S: Service> EventInput<S> {
+    /// Hands each waiting batch, oldest first, to `f` (header, events); at most `max` of them.
+    /// Returns how many.
+    pub fn drain(
+        &self,
+        max: usize,
+        mut f: impl FnMut(&EventBatchHeader, &[DvsEvent]),
+    ) -> Result<usize, RuntimeError> {
+        let mut n = 0;
+        while n < max {
+            let Some(sample) = self
+                .subscriber
+                .receive()
+                .map_err(|e| RuntimeError::iox("receive on", &self.service, e))?
+            else {
+                break;
+            };
+            let header = *sample.user_header();
+            let mut tracker = self.seq.get();
+            let gap = tracker.observe(header.stamp.seq);
+            self.seq.set(tracker);
+            self.counters.received(&header.stamp, gap);
+            f(&header, sample.payload());
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// The full service name.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+impl<S: Service> Wakeable<S> for EventInput<S> {
+    fn listener(&self) -> &Listener<S> {
+        &self.listener
+    }
+    fn deadline(&self) -> Option<Duration> {
+        self.deadline
+    }
+    fn service(&self) -> &str {
+        &self.service
+    }
+}

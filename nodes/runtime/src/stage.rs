@@ -1,0 +1,403 @@
+//! One stage's iceoryx2 node, its port constructors and its wait loop.
+
+use std::cell::Cell;
+use std::rc::Rc;
+use std::time::Duration;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::{ipc, CallbackProgression, EventId, Node, WaitSetBuilder, WaitSetGuard};
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::Service;
+use iceoryx2::waitset::WaitSetRunResult;
+use predator_messages::{
+    env, fixed_text, topic, DvsEvent, EventBatchHeader, NodeStats, Stamp, TopicQos, EVENTS_QOS,
+    EVENT_NOTIFIER_DEAD, EVENT_NOTIFIER_DROPPED, MAX_IOX2_NODES, STAGE_QOS, STATS_QOS,
+};
+
+use crate::ports::{consume_events, Wakeable};
+use crate::stats::Counters;
+use crate::{clock, EventInput, EventOutput, Input, Instance, Output, Payload, RuntimeError};
+
+/// How often a node publishes its counters and cleans up after dead nodes.
+pub const HOUSEKEEPING_PERIOD: Duration = Duration::from_secs(1);
+
+/// Why the stage loop woke the handler.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// Input number `i` (in the order given to [`StageNode::run`]) has samples.
+    Input(usize),
+    /// Input number `i` missed its deadline: upstream has been silent too long.
+    Stale(usize),
+    /// The stage's own period elapsed (sources pace themselves with it).
+    Tick,
+}
+
+/// What the handler wants the loop to do next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// Keep running.
+    Continue,
+    /// Leave the loop (a finished source).
+    Stop,
+}
+
+/// Why [`StageNode::run`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// The handler returned [`Flow::Stop`].
+    Finished,
+}
+
+/// A stage's iceoryx2 node with its counters.
+pub struct StageNode<S: Service> {
+    instance: Instance,
+    name: String,
+    node: Node<S>,
+    counters: Rc<Counters>,
+    stats: Publisher<S, NodeStats, ()>,
+    stats_seq: Cell<u64>,
+    pid: u32,
+}
+
+impl<S: Service> StageNode<S> {
+    /// Creates the node `name` of `instance`.
+    pub fn new(instance: Instance, name: &str) -> Result<Self, RuntimeError> {
+        crate::validate_node_name(name)?;
+        let node = instance.create_node::<S>(name)?;
+        let stats_name = instance.service_name(topic::NODE_STATS)?;
+        let stats_service = node
+            .service_builder(&stats_name)
+            .publish_subscribe::<NodeStats>()
+            .history_size(STATS_QOS.history)
+            .subscriber_max_buffer_size(STATS_QOS.subscriber_max_buffer)
+            .max_subscribers(STATS_QOS.max_subscribers)
+            .max_publishers(STATS_QOS.max_publishers)
+            .max_nodes(MAX_IOX2_NODES)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| RuntimeError::iox("open", stats_name.as_str(), e))?;
+        let stats = stats_service
+            .publisher_builder()
+            .create()
+            .map_err(|e| RuntimeError::iox("create publisher on", stats_name.as_str(), e))?;
+        Ok(Self {
+            instance,
+            name: name.to_string(),
+            node,
+            counters: Rc::default(),
+            stats,
+            stats_seq: Cell::new(0),
+            pid: std::process::id(),
+        })
+    }
+
+    /// The node the launcher started this process as (`PREDATOR_INSTANCE`, `PREDATOR_NODE`).
+    pub fn from_env() -> Result<Self, RuntimeError> {
+        let instance = Instance::from_env()?;
+        let name =
+            std::env::var(env::NODE).map_err(|_| RuntimeError::MissingEnv { name: env::NODE })?;
+        Self::new(instance, &name)
+    }
+
+    /// The instance.
+    pub fn instance(&self) -> &Instance {
+        &self.instance
+    }
+
+    /// The node name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The node's counters.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// The iceoryx2 node.
+    pub fn iox_node(&self) -> &Node<S> {
+        &self.node
+    }
+
+    fn event_service(&self, full: &str) -> Result<EventFactory<S>, RuntimeError> {
+        let name = self.instance.service_name_full(full)?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .notifier_dropped_event(EventId::new(EVENT_NOTIFIER_DROPPED))
+            .notifier_dead_event(EventId::new(EVENT_NOTIFIER_DEAD))
+            .max_nodes(MAX_IOX2_NODES)
+            .open_or_create()
+            .map_err(|e| RuntimeError::iox("open event service", full, e))
+    }
+
+    /// Opens (or creates) `topic` for publishing messages of type `T`.
+    pub fn output<T: Payload>(&self, topic: &str) -> Result<Output<S, T>, RuntimeError> {
+        let name = self.instance.service_name(topic)?;
+        let full = name.as_str().to_string();
+        let q: TopicQos = STAGE_QOS;
+        let service = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(q.history)
+            .subscriber_max_buffer_size(q.subscriber_max_buffer)
+            .max_subscribers(q.max_subscribers)
+            .max_publishers(q.max_publishers)
+            .max_nodes(MAX_IOX2_NODES)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| RuntimeError::iox("open", &full, e))?;
+        let publisher = service
+            .publisher_builder()
+            .create()
+            .map_err(|e| RuntimeError::iox("create publisher on", &full, e))?;
+        let notifier = self
+            .event_service(&full)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| RuntimeError::iox("create notifier on", &full, e))?;
+        Ok(Output {
+            service: full,
+            publisher,
+            notifier,
+            seq: Cell::new(0),
+            counters: self.counters.clone(),
+        })
+    }
+
+    /// Opens (or creates) `topic` for publishing DVS event batches.
+    pub fn event_output(&self, topic: &str) -> Result<EventOutput<S>, RuntimeError> {
+        let name = self.instance.service_name(topic)?;
+        let full = name.as_str().to_string();
+        let q = EVENTS_QOS;
+        let service = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<[DvsEvent]>()
+            .user_header::<EventBatchHeader>()
+            .history_size(q.history)
+            .subscriber_max_buffer_size(q.subscriber_max_buffer)
+            .max_subscribers(q.max_subscribers)
+            .max_publishers(q.max_publishers)
+            .max_nodes(MAX_IOX2_NODES)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| RuntimeError::iox("open", &full, e))?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(q.max_slice_len)
+            .allocation_strategy(EventOutput::<S>::ALLOCATION)
+            .create()
+            .map_err(|e| RuntimeError::iox("create publisher on", &full, e))?;
+        let notifier = self
+            .event_service(&full)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| RuntimeError::iox("create notifier on", &full, e))?;
+        Ok(EventOutput {
+            service: full,
+            publisher,
+            notifier,
+            seq: Cell::new(0),
+            counters: self.counters.clone(),
+        })
+    }
+
+    /// Opens (or creates) `topic` for reading messages of type `T`; `deadline` is how long the
+    /// input may stay silent before the loop reports it stale.
+    pub fn input<T: Payload>(
+        &self,
+        topic: &str,
+        deadline: Option<Duration>,
+    ) -> Result<Input<S, T>, RuntimeError> {
+        let name = self.instance.service_name(topic)?;
+        let full = name.as_str().to_string();
+        let q = STAGE_QOS;
+        let service = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(q.history)
+            .subscriber_max_buffer_size(q.subscriber_max_buffer)
+            .max_subscribers(q.max_subscribers)
+            .max_publishers(q.max_publishers)
+            .max_nodes(MAX_IOX2_NODES)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| RuntimeError::iox("open", &full, e))?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(q.subscriber_max_buffer)
+            .create()
+            .map_err(|e| RuntimeError::iox("create subscriber on", &full, e))?;
+        let listener = self
+            .event_service(&full)?
+            .listener_builder()
+            .create()
+            .map_err(|e| RuntimeError::iox("create listener on", &full, e))?;
+        Ok(Input {
+            service: full,
+            subscriber,
+            listener,
+            deadline,
+            seq: Cell::default(),
+            counters: self.counters.clone(),
+        })
+    }
+
+    /// Opens (or creates) `topic` for reading DVS event batches.
+    pub fn event_input(
+        &self,
+        topic: &str,
+        deadline: Option<Duration>,
+    ) -> Result<EventInput<S>, RuntimeError> {
+        let name = self.instance.service_name(topic)?;
+        let full = name.as_str().to_string();
+        let q = EVENTS_QOS;
+        let service = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<[DvsEvent]>()
+            .user_header::<EventBatchHeader>()
+            .history_size(q.history)
+            .subscriber_max_buffer_size(q.subscriber_max_buffer)
+            .max_subscribers(q.max_subscribers)
+            .max_publishers(q.max_publishers)
+            .max_nodes(MAX_IOX2_NODES)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| RuntimeError::iox("open", &full, e))?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(q.subscriber_max_buffer)
+            .create()
+            .map_err(|e| RuntimeError::iox("create subscriber on", &full, e))?;
+        let listener = self
+            .event_service(&full)?
+            .listener_builder()
+            .create()
+            .map_err(|e| RuntimeError::iox("create listener on", &full, e))?;
+        Ok(EventInput {
+            service: full,
+            subscriber,
+            listener,
+            deadline,
+            seq: Cell::default(),
+            counters: self.counters.clone(),
+        })
+    }
+
+    /// Publishes the node's counters now.
+    pub fn publish_stats(&self) {
+        let mut stats = NodeStats {
+            node: fixed_text(&self.name),
+            pid: self.pid,
+            ..NodeStats::default()
+        };
+        self.counters.fill(&mut stats, clock::now_host_ns());
+        stats.stamp = Stamp {
+            seq: self.stats_seq.get(),
+            published_host_ns: clock::now_host_ns(),
+            ..stats.stamp
+        };
+        self.stats_seq.set(self.stats_seq.get() + 1);
+        if let Err(e) = self.stats.send_copy(stats) {
+            tracing::warn!(error = ?e, "cannot publish node counters");
+        }
+    }
+}
+
+impl StageNode<ipc::Service> {
+    /// The stage loop: sleeps until an input has data, an input misses its deadline, or the
+    /// stage's `period` elapses, and calls `handler` for each; publishes the counters and cleans
+    /// up dead nodes every [`HOUSEKEEPING_PERIOD`]. Returns on SIGINT/SIGTERM, when the handler
+    /// returns [`Flow::Stop`], or with the handler's error.
+    pub fn run(
+        &self,
+        inputs: &[&dyn Wakeable<ipc::Service>],
+        period: Option<Duration>,
+        mut handler: impl FnMut(Wake) -> Result<Flow, RuntimeError>,
+    ) -> Result<Stop, RuntimeError> {
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| RuntimeError::iox("create waitset for", &self.name, e))?;
+        let mut guards: Vec<WaitSetGuard<'_, '_, ipc::Service>> = Vec::with_capacity(inputs.len());
+        for input in inputs {
+            let guard = match input.deadline() {
+                Some(d) => waitset.attach_deadline(input.listener(), d),
+                None => waitset.attach_notification(input.listener()),
+            }
+            .map_err(|e| RuntimeError::iox("attach to waitset", input.service(), e))?;
+            guards.push(guard);
+        }
+        let housekeeping = waitset
+            .attach_interval(HOUSEKEEPING_PERIOD)
+            .map_err(|e| RuntimeError::iox("attach timer for", &self.name, e))?;
+        let tick = period
+            .map(|p| waitset.attach_interval(p))
+            .transpose()
+            .map_err(|e| RuntimeError::iox("attach period for", &self.name, e))?;
+
+        tracing::info!(node = %self.name, instance = %self.instance.name(), "stage running");
+        let mut failure = None;
+        let mut finished = false;
+        let outcome = waitset.wait_and_process(|id| {
+            let mut step = || -> Result<Flow, RuntimeError> {
+                for (i, guard) in guards.iter().enumerate() {
+                    if id.has_event_from(guard) {
+                        consume_events(inputs[i].listener(), inputs[i].service());
+                        if handler(Wake::Input(i))? == Flow::Stop {
+                            return Ok(Flow::Stop);
+                        }
+                    } else if id.has_missed_deadline(guard) {
+                        self.counters.went_stale();
+                        tracing::debug!(service = inputs[i].service(), "input is stale");
+                        if handler(Wake::Stale(i))? == Flow::Stop {
+                            return Ok(Flow::Stop);
+                        }
+                    }
+                }
+                if let Some(t) = &tick {
+                    if id.has_event_from(t) && handler(Wake::Tick)? == Flow::Stop {
+                        return Ok(Flow::Stop);
+                    }
+                }
+                if id.has_event_from(&housekeeping) {
+                    self.publish_stats();
+                    let cleanup = self.node.try_cleanup_dead_nodes();
+                    if cleanup.cleanups > 0 {
+                        tracing::info!(removed = cleanup.cleanups, "cleaned up dead nodes");
+                    }
+                }
+                Ok(Flow::Continue)
+            };
+            match step() {
+                Ok(Flow::Continue) => CallbackProgression::Continue,
+                Ok(Flow::Stop) => {
+                    finished = true;
+                    CallbackProgression::Stop
+                }
+                Err(e) => {
+                    failure = Some(e);
+                    CallbackProgression::Stop
+                }
+            }
+        });
+        self.publish_stats();
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        match outcome {
+            Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
+                tracing::info!(node = %self.name, "stopping on signal");
+                Ok(Stop::Signal)
+            }
+            Ok(_) if finished => Ok(Stop::Finished),
+            Ok(_) => Ok(Stop::Finished),
+            Err(e) => Err(RuntimeError::iox("wait in", &self.name, e)),
+        }
+    }
+}

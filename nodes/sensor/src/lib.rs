@@ -1,0 +1,70 @@
+//! The sensor stage: the only producer of DVS event batches in the pipeline.
+//!
+//! Every other stage sees the camera only through the batches this stage publishes: slices of
+//! [`predator_messages::DvsEvent`] in time order, in jAER coordinates (origin lower-left). For now
+//! the only source is [`synthetic`], a deterministic scene of a prey robot moving across a DAVIS240
+//! field of view, a function of its parameters and seed alone, never of the wall clock. AEDAT
+//! recordings and DV network streams are to come as further [`SourceParams`] variants.
+//!
+//! A launch config chooses the source with a `source` key next to that source's own fields, each
+//! of which has a default; a misspelt field is an error, not silently ignored:
+//!
+//! ```toml
+//! [sensor]
+//! source = "synthetic"
+//! seed = 7
+//! event_rate_hz = 500000.0
+//! ```
+#![warn(missing_docs)]
+
+pub mod synthetic;
+
+pub use synthetic::{BatchInfo, SyntheticError, SyntheticParams, SyntheticSource, TargetBox};
+
+use serde::{Deserialize, Serialize};
+
+/// The parameters of the sensor stage: which source, and its settings.
+///
+/// Serialized exactly as its [`SourceParams`] (a map with a `source` tag); the default is the
+/// synthetic source with its defaults.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct SensorParams {
+    /// The event source.
+    pub source: SourceParams,
+}
+
+impl SensorParams {
+    /// Checks the parameters of the chosen source.
+    pub fn validate(&self) -> Result<(), SensorError> {
+        match &self.source {
+            SourceParams::Synthetic(params) => Ok(params.validate()?),
+        }
+    }
+}
+
+/// The event source and its parameters, tagged by `source` (`"synthetic"`).
+///
+/// Each variant's fields are `deny_unknown_fields`, so a typo in a config is refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "source", rename_all = "snake_case")]
+pub enum SourceParams {
+    /// The deterministic synthetic scene ([`SyntheticSource`]).
+    Synthetic(SyntheticParams),
+}
+
+impl Default for SourceParams {
+    fn default() -> Self {
+        Self::Synthetic(SyntheticParams::default())
+    }
+}
+
+/// Why the sensor stage's parameters were refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SensorError {
+    /// The synthetic source's parameters are out of range.
+    #[error(transparent)]
+    Synthetic(#[from] SyntheticError),
+}
+pub mod node;

@@ -1,0 +1,64 @@
+//! Data flows through the stages and the probe sees it.
+
+use crate::harness::*;
+
+#[test]
+fn probe_returns_the_asked_number_of_samples_with_increasing_seq() {
+    let s = Scratch::new("pipe");
+    let cfg = s.write("p.toml", &pipeline_config(1.0, 2000));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["sensor", "accumulator"]);
+    for service in ["dvs/events", "cnn/input"] {
+        let lines = probe(&s.name, service, 5);
+        assert_eq!(lines.len(), 5, "{service}: {lines:?}");
+        let seqs: Vec<u64> = lines.iter().map(|l| l["seq"].as_u64().unwrap()).collect();
+        assert!(seqs.windows(2).all(|w| w[1] > w[0]), "{service}: {seqs:?}");
+        for l in &lines {
+            assert_eq!(l["service"], service);
+            assert!(l["latency_us"].as_f64().unwrap() >= 0.0);
+        }
+    }
+    // The CNN inputs are real histograms of the configured size.
+    let input = &probe(&s.name, "cnn/input", 1)[0];
+    assert_eq!(input["event_count"], 2001);
+    assert_eq!(input["side"], 36);
+    assert_eq!(input["values"].as_array().unwrap().len(), 36);
+}
+
+#[test]
+fn the_probe_lists_services_with_types_and_rates() {
+    let s = Scratch::new("list");
+    let cfg = s.write("p.toml", &pipeline_config(2.0, 1000));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["sensor", "accumulator"]);
+    let lines = wait_for("both data services listed with a rate", || {
+        let out = run(&["probe", "--json", "--name", &s.name]);
+        assert!(out.status.success());
+        let lines = json_lines(&out.stdout);
+        let rate = |topic: &str| {
+            lines
+                .iter()
+                .find(|l| l["topic"] == topic)
+                .and_then(|l| l["rate_hz"].as_f64())
+        };
+        (rate("dvs/events").is_some_and(|r| r > 0.0) && rate("cnn/input").is_some_and(|r| r > 0.0))
+            .then_some(lines)
+    });
+    let events = lines.iter().find(|l| l["topic"] == "dvs/events").unwrap();
+    assert_eq!(events["type_name"], "predator::v1::DvsEvent");
+}
+
+#[test]
+fn an_external_command_can_stand_in_for_a_stage() {
+    let s = Scratch::new("swap");
+    let exe = env!("CARGO_BIN_EXE_predator");
+    let cfg = pipeline_config(1.0, 1000).replace(
+        "stage = \"accumulator\"",
+        &format!("command = [\"{exe}\", \"node\", \"accumulator\"]"),
+    );
+    let cfg = s.write("p.toml", &cfg);
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    let status = l.wait_running(&["sensor", "accumulator"]);
+    assert_eq!(node(&status, "accumulator").unwrap()["stage"], "predator");
+    assert_eq!(probe(&s.name, "cnn/input", 2).len(), 2);
+}
