@@ -201,7 +201,9 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
                     format!("file {} does not exist", resolved.display()),
                 ));
             }
-            Some(resolved)
+            check_iceoryx2_file(&resolved)?;
+            // Absolute, so that control commands from another folder find the same file.
+            Some(std::fs::canonicalize(&resolved).unwrap_or(resolved))
         }
         None => None,
     };
@@ -286,6 +288,55 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
         stop_timeout: Duration::from_millis(stop_ms),
         nodes,
     })
+}
+
+/// iceoryx2 ignores keys it does not know; a typo there would silently keep a default. Every key
+/// of the file must exist in iceoryx2's own default config, with a value of the same kind.
+fn check_iceoryx2_file(path: &Path) -> Result<(), ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        path: path.display().to_string(),
+        line: 1,
+        column: 1,
+        key: "(file)".into(),
+        message: format!("cannot read: {e}"),
+    })?;
+    let ctx = Ctx { path, text: &text };
+    let doc = DeTable::parse(&text).map_err(|e| ctx.toml_error(None, e))?;
+    let defaults = toml::Table::try_from(iceoryx2::config::Config::default()).map_err(|e| {
+        ctx.at(
+            0..0,
+            "(file)",
+            format!("cannot list iceoryx2's settings: {e}"),
+        )
+    })?;
+    fn walk(
+        ctx: &Ctx<'_>,
+        prefix: &str,
+        table: &DeTable<'_>,
+        known: &toml::Table,
+    ) -> Result<(), ConfigError> {
+        for (k, v) in table.iter() {
+            let key = format!("{prefix}{}", k.get_ref());
+            let Some(default) = known.get(k.get_ref().as_ref()) else {
+                let mut names: Vec<&str> = known.keys().map(String::as_str).collect();
+                names.sort_unstable();
+                return Err(ctx.at(
+                    k.span(),
+                    &key,
+                    format!("iceoryx2 has no such setting (here: {})", names.join(", ")),
+                ));
+            };
+            match (v.get_ref().as_table(), default.as_table()) {
+                (Some(t), Some(d)) => walk(ctx, &format!("{key}."), t, d)?,
+                (None, None) => {}
+                _ => {
+                    return Err(ctx.at(v.span(), &key, format!("expected {}", default.type_str())))
+                }
+            }
+        }
+        Ok(())
+    }
+    walk(&ctx, "", doc.get_ref(), &defaults)
 }
 
 fn node_kind(
@@ -604,6 +655,23 @@ stage = "accumulator"
         )
         .unwrap_err();
         assert_eq!((e.line, e.key.as_str()), (2, "iceoryx2_config"), "{e}");
+    }
+
+    #[test]
+    fn the_shipped_iceoryx2_config_checks_and_typos_in_one_are_found() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/iceoryx2.toml");
+        check_iceoryx2_file(&shipped).unwrap();
+        let dir = std::env::temp_dir().join(format!("predator-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let bad = dir.join("iox.toml");
+        std::fs::write(&bad, "[global]\nroot-path = \"/tmp/x/\"\n[global.node]\ncleanup-dead-nodes-on-creaton = true\n").unwrap();
+        let e = check_iceoryx2_file(&bad).unwrap_err();
+        assert_eq!(
+            (e.line, e.key.as_str()),
+            (4, "global.node.cleanup-dead-nodes-on-creaton"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -38,6 +38,7 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
             json,
         } => {
             predator_runtime::logging::init("launcher");
+            let _span = tracing::info_span!("launcher").entered();
             command::launch::run(command::launch::LaunchOptions {
                 config,
                 name,
@@ -112,6 +113,8 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
             let node =
                 std::env::var(predator_messages::env::NODE).unwrap_or_else(|_| stage.clone());
             predator_runtime::logging::init(&node);
+            // Every line of this process names the node: the launcher's terminal shows all nodes.
+            let _span = tracing::info_span!("node", name = %node).entered();
             let found = stages::find(&stage).with_context(|| {
                 format!(
                     "unknown stage `{stage}` (built-in: {})",
@@ -133,7 +136,7 @@ fn seconds(s: f64) -> anyhow::Result<Duration> {
 }
 
 fn instance(name: Option<&str>) -> anyhow::Result<Instance> {
-    let name = registry::resolve(name)?;
     // The launcher may have started from an iceoryx2 config file; the registry knows which.
-    Ok(Instance::new(&name, None)?)
+    let (name, iceoryx2_config) = registry::resolve(name)?;
+    Ok(Instance::new(&name, iceoryx2_config.as_deref())?)
 }

@@ -17,6 +17,9 @@ pub struct Entry {
     pub pid: u32,
     /// The launch config it runs.
     pub config: String,
+    /// The iceoryx2 config file the instance starts from, if any (control commands and probes
+    /// must use the same one).
+    pub iceoryx2_config: Option<String>,
 }
 
 /// The folder of the records: `$XDG_RUNTIME_DIR/predator`, else `/tmp/predator-<uid>`.
@@ -70,14 +73,17 @@ pub fn running() -> Vec<Entry> {
     out
 }
 
-/// The instance a control command talks to: `name` when given, else the only running one.
-pub fn resolve(name: Option<&str>) -> anyhow::Result<String> {
-    if let Some(n) = name {
-        return Ok(n.to_string());
-    }
+/// The instance a control command talks to: `name` when given, else the only running one;
+/// with the iceoryx2 config file its launcher uses.
+pub fn resolve(name: Option<&str>) -> anyhow::Result<(String, Option<PathBuf>)> {
     let running = running();
+    let config_of = |e: &Entry| e.iceoryx2_config.as_ref().map(PathBuf::from);
+    if let Some(n) = name {
+        let config = running.iter().find(|e| e.name == n).and_then(config_of);
+        return Ok((n.to_string(), config));
+    }
     match running.as_slice() {
-        [one] => Ok(one.name.clone()),
+        [one] => Ok((one.name.clone(), config_of(one))),
         [] => bail!("no predator instance is running (start one with `predator launch CONFIG`, or name it with --name)"),
         many => bail!(
             "{} instances are running ({}): choose one with --name",

@@ -52,6 +52,7 @@ pub struct Supervised {
     kill_at: Option<Instant>,
     respawn_after_stop: bool,
     last_exit: Option<ExitInfo>,
+    last_pid: u32,
     /// Counts every process started for this node; lets a caller wait for "the next one".
     pub generation: u64,
     stats: Option<NodeStats>,
@@ -128,6 +129,7 @@ impl Supervisor {
                 kill_at: None,
                 respawn_after_stop: false,
                 last_exit: None,
+                last_pid: 0,
                 generation: 0,
                 stats: None,
             })
@@ -221,6 +223,7 @@ impl Supervisor {
                         node.child = None;
                         node.kill_at = None;
                         node.last_exit = Some(exit);
+                        node.last_pid = pid;
                         events.push(Event::Exited {
                             node: node.spec.name.clone(),
                             pid,
@@ -312,14 +315,21 @@ impl Supervisor {
         events
     }
 
-    /// Keeps `stats` for the node it names, when it comes from that node's current process.
+    /// Keeps `stats` for the node it names, when it comes from that node's current process (or
+    /// its last one, which publishes its final counters as it exits).
     pub fn take_stats(&mut self, stats: NodeStats) {
         let name = predator_messages::text_of(&stats.node);
         if let Some(node) = self.nodes.iter_mut().find(|n| n.spec.name == name) {
-            if node.pid() == Some(stats.pid) {
+            if node.pid() == Some(stats.pid) || (node.child.is_none() && node.last_pid == stats.pid)
+            {
                 node.stats = Some(stats);
             }
         }
+    }
+
+    /// The newest counters of node `i`.
+    pub fn stats(&self, i: usize) -> Option<NodeStats> {
+        self.nodes[i].stats
     }
 
     /// What the launcher knows about node `i`.

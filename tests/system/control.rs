@@ -95,3 +95,41 @@ fn control_commands_without_a_launcher_say_so() {
         assert!(err.contains("no launcher is running"), "{cmd}: {err}");
     }
 }
+
+#[test]
+fn ctrl_c_on_the_launcher_stops_everything_cleanly() {
+    let s = Scratch::new("sigint");
+    let cfg = s.write("p.toml", &pipeline_config(1.0, 1000));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    let st = l.wait_running(&["sensor", "accumulator"]);
+    let pids = [pid_of(&st, "sensor"), pid_of(&st, "accumulator")];
+    let launcher = rustix::process::Pid::from_raw(l.pid() as i32).unwrap();
+    rustix::process::kill_process(launcher, rustix::process::Signal::INT).unwrap();
+    let out = l.wait_exit();
+    assert!(out.status.success(), "{:?}", out.status);
+    for pid in pids {
+        assert!(!alive(pid), "process {pid} is still alive");
+    }
+    assert_eq!(instance_files(&s.name), Vec::<std::path::PathBuf>::new());
+}
+
+#[test]
+fn a_killed_launcher_takes_its_nodes_along_and_the_next_launch_cleans_up() {
+    let s = Scratch::new("orphan");
+    let cfg = s.write("p.toml", &pipeline_config(1.0, 1000));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    let st = l.wait_running(&["sensor", "accumulator"]);
+    let pids = [pid_of(&st, "sensor"), pid_of(&st, "accumulator")];
+    let launcher = rustix::process::Pid::from_raw(l.pid() as i32).unwrap();
+    rustix::process::kill_process(launcher, rustix::process::Signal::KILL).unwrap();
+    let _ = l.wait_exit();
+    // The nodes get SIGTERM when their launcher dies, and exit cleanly.
+    wait_for("the orphaned nodes to exit", || {
+        pids.iter().all(|p| !alive(*p)).then_some(())
+    });
+    // The launcher's own records are stale now; a new launch of the same instance removes them.
+    let mut again = Launch::start(&cfg, &s.name, &["--duration", "2"]);
+    again.wait_running(&["sensor", "accumulator"]);
+    assert!(again.wait_exit().status.success());
+    assert_eq!(instance_files(&s.name), Vec::<std::path::PathBuf>::new());
+}

@@ -223,6 +223,18 @@ impl Stream {
         Self { child, lines: rx }
     }
 
+    /// Freezes the probe process (SIGSTOP), as a reader that stopped reading.
+    pub fn stop_process(&self) {
+        let pid = rustix::process::Pid::from_child(&self.child);
+        rustix::process::kill_process(pid, rustix::process::Signal::STOP).unwrap();
+    }
+
+    /// Lets a frozen probe go on (SIGCONT).
+    pub fn continue_process(&self) {
+        let pid = rustix::process::Pid::from_child(&self.child);
+        rustix::process::kill_process(pid, rustix::process::Signal::CONT).unwrap();
+    }
+
     /// The next line, within [`PATIENCE`].
     pub fn next(&self) -> Value {
         self.lines

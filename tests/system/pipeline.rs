@@ -62,3 +62,23 @@ fn an_external_command_can_stand_in_for_a_stage() {
     assert_eq!(node(&status, "accumulator").unwrap()["stage"], "predator");
     assert_eq!(probe(&s.name, "cnn/input", 2).len(), 2);
 }
+
+#[test]
+fn a_frozen_probe_never_slows_the_stage() {
+    let s = Scratch::new("frozen");
+    let cfg = s.write("p.toml", &pipeline_config(10.0, 1000));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["sensor", "accumulator"]);
+    let frozen = Stream::start(&s.name, "dvs/events");
+    frozen.next();
+    frozen.stop_process();
+    // While the frozen probe's buffer overflows, another reader sees every batch, in order.
+    let live = Stream::start(&s.name, "dvs/events");
+    let mut seqs = vec![live.next()["seq"].as_u64().unwrap()];
+    while seqs.len() < 120 {
+        seqs.push(live.next()["seq"].as_u64().unwrap());
+    }
+    let gaps: Vec<_> = seqs.windows(2).filter(|w| w[1] != w[0] + 1).collect();
+    assert!(gaps.is_empty(), "the sensor stalled or skipped: {gaps:?}");
+    frozen.continue_process();
+}

@@ -64,6 +64,10 @@ pub fn run(opts: LaunchOptions) -> anyhow::Result<()> {
         name: name.clone(),
         pid: std::process::id(),
         config: cfg.path.display().to_string(),
+        iceoryx2_config: cfg
+            .iceoryx2_config
+            .as_ref()
+            .map(|p| p.display().to_string()),
     })?;
 
     let exe = std::env::current_exe().context("cannot find the predator binary")?;
@@ -148,9 +152,19 @@ pub fn run(opts: LaunchOptions) -> anyhow::Result<()> {
     while let Ok(Some(sample)) = stats.receive() {
         sup.take_stats(*sample.payload());
     }
-    let final_status: Vec<_> = (0..sup.nodes().len()).map(|i| sup.status(i)).collect();
+    let mut final_status: Vec<_> = (0..sup.nodes().len()).map(|i| sup.status(i)).collect();
     for event in sup.stop_all() {
         log_event(&event);
+    }
+    // Each node publishes its final counters as it exits: the report uses those.
+    while let Ok(Some(sample)) = stats.receive() {
+        sup.take_stats(*sample.payload());
+    }
+    for (i, status) in final_status.iter_mut().enumerate() {
+        if let Some(s) = sup.stats(i) {
+            status.stats = s;
+            status.has_stats = 1;
+        }
     }
     for p in pending.drain(..) {
         control::answer(p.request, &reply(&sup, false, "the instance is stopping"));
