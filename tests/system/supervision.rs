@@ -83,3 +83,31 @@ fn a_node_that_keeps_crashing_is_given_up_while_the_others_keep_running() {
         "the pipeline still flows"
     );
 }
+
+#[test]
+fn a_dead_upstream_is_reported_stale_and_its_consumer_keeps_running() {
+    let s = Scratch::new("stale");
+    let cfg = pipeline_config(2.0, 1000).replacen(
+        "restart = { policy = \"on-failure\", max = 20, window_s = 60, backoff_ms = 100 }",
+        "restart = { policy = \"never\" }",
+        1,
+    );
+    let cfg = s.write("p.toml", &cfg);
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    let st = l.wait_running(&["sensor", "accumulator"]);
+    let acc = pid_of(&st, "accumulator");
+    rustix::process::kill_process(
+        rustix::process::Pid::from_raw(pid_of(&st, "sensor") as i32).unwrap(),
+        rustix::process::Signal::KILL,
+    )
+    .unwrap();
+    let st = wait_for("the accumulator to report its input stale", || {
+        status(&s.name).filter(|st| {
+            let a = node(st, "accumulator").unwrap();
+            a["stale"].as_u64().is_some_and(|n| n > 0)
+        })
+    });
+    assert_eq!(node(&st, "sensor").unwrap()["state"], "exited");
+    assert_eq!(pid_of(&st, "accumulator"), acc);
+    assert_eq!(node(&st, "accumulator").unwrap()["state"], "running");
+}

@@ -401,3 +401,107 @@ impl StageNode<ipc::Service> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use predator_messages::CnnInput;
+
+    fn instance(tag: &str) -> Instance {
+        Instance::new(&format!("rt{tag}{}", std::process::id()), None).unwrap()
+    }
+
+    #[test]
+    fn a_published_message_arrives_with_its_stamp_and_seq_gaps_count_as_drops() {
+        let node = StageNode::<ipc::Service>::new(instance("a"), "stage").unwrap();
+        let output = node.output::<CnnInput>("t/one").unwrap();
+        let input = node.input::<CnnInput>("t/one", None).unwrap();
+        let origin = Stamp {
+            origin_t_us: 42,
+            origin_host_ns: clock::now_host_ns(),
+            ..Stamp::default()
+        };
+        for i in 0..3u32 {
+            output.publish(&origin, |m| m.event_count = i).unwrap();
+        }
+        let mut got = Vec::new();
+        input
+            .drain(16, |m| {
+                got.push((m.stamp.seq, m.event_count, m.stamp.origin_t_us))
+            })
+            .unwrap();
+        assert_eq!(got, [(0, 0, 42), (1, 1, 42), (2, 2, 42)]);
+        assert_eq!(node.counters().samples_out(), 3);
+        assert_eq!(node.counters().samples_in(), 3);
+
+        // A reader that falls behind loses the oldest samples (newest wins) and counts them.
+        for i in 0..40u32 {
+            output.publish(&origin, |m| m.event_count = i).unwrap();
+        }
+        let newest = input.newest().unwrap().unwrap();
+        assert_eq!(newest.event_count, 39);
+        let mut stats = NodeStats::default();
+        node.counters().fill(&mut stats, clock::now_host_ns());
+        // The buffer holds the newest 32 (seq 11..=42): seq 3..=10 were overwritten (8 lost),
+        // and `newest` skipped 31 of the 32 it received.
+        let buffer = predator_messages::STAGE_QOS.subscriber_max_buffer as u64;
+        assert_eq!(stats.samples_in, 3 + buffer, "{stats:?}");
+        assert_eq!(stats.dropped, (40 - buffer) + (buffer - 1), "{stats:?}");
+    }
+
+    #[test]
+    fn event_batches_carry_their_header_and_events() {
+        let node = StageNode::<ipc::Service>::new(instance("b"), "stage").unwrap();
+        let output = node.event_output("t/events").unwrap();
+        let input = node.event_input("t/events", None).unwrap();
+        let events: Vec<DvsEvent> = (0..100)
+            .map(|i| DvsEvent::new(i, 3, 4, i % 2 == 0))
+            .collect();
+        let header = EventBatchHeader {
+            first_t_us: 0,
+            last_t_us: 99,
+            width: 240,
+            height: 180,
+            ..EventBatchHeader::default()
+        };
+        output.publish(header, &Stamp::default(), &events).unwrap();
+        let mut seen = 0;
+        input
+            .drain(4, |h, e| {
+                assert_eq!((h.width, h.height, h.last_t_us), (240, 180, 99));
+                assert_eq!(e, &events[..]);
+                seen += 1;
+            })
+            .unwrap();
+        assert_eq!(seen, 1);
+        let too_many = vec![DvsEvent::default(); EventOutput::<ipc::Service>::MAX_EVENTS + 1];
+        assert!(output
+            .publish(header, &Stamp::default(), &too_many)
+            .is_err());
+    }
+
+    #[test]
+    fn a_silent_input_is_reported_stale_by_the_loop() {
+        let node = StageNode::<ipc::Service>::new(instance("c"), "stage").unwrap();
+        let input = node
+            .input::<CnnInput>("t/quiet", Some(Duration::from_millis(20)))
+            .unwrap();
+        let mut stale = 0;
+        let stop = node
+            .run(&[&input], None, |wake| {
+                if wake == Wake::Stale(0) {
+                    stale += 1;
+                }
+                Ok(if stale >= 3 {
+                    Flow::Stop
+                } else {
+                    Flow::Continue
+                })
+            })
+            .unwrap();
+        assert_eq!(stop, Stop::Finished);
+        let mut stats = NodeStats::default();
+        node.counters().fill(&mut stats, clock::now_host_ns());
+        assert_eq!(stats.stale, 3);
+    }
+}
