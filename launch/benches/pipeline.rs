@@ -457,15 +457,10 @@ restart = {{ policy = "always", max = {max}, window_s = 600, backoff_ms = 200 }}
     );
     let instance = Instance::new(&instance_name, None).unwrap();
     let node = instance.create_node::<ipc::Service>("observer").unwrap();
-    let service = node
+    let builder = node
         .service_builder(&instance.service_name(TOPICS[1]).unwrap())
-        .publish_subscribe::<CnnInput>()
-        .history_size(1)
-        .subscriber_max_buffer_size(32)
-        .max_subscribers(8)
-        .max_publishers(2)
-        .max_nodes(predator_messages::MAX_IOX2_NODES)
-        .enable_safe_overflow(true)
+        .publish_subscribe::<CnnInput>();
+    let service = predator_runtime::with_qos(builder, &predator_messages::STAGE_QOS)
         .open_or_create()
         .unwrap();
     let sub = service.subscriber_builder().create().unwrap();

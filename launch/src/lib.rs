@@ -14,6 +14,7 @@ pub mod cli;
 pub mod command;
 pub mod config;
 pub mod control;
+pub mod images;
 pub mod probe;
 pub mod process;
 pub mod registry;

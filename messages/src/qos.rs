@@ -31,6 +31,24 @@ pub const EVENTS_QOS: TopicQos = TopicQos {
     ..STAGE_QOS
 };
 
+/// APS frames (180 kB each): few readers, short buffers, so the shared memory stays small.
+pub const APS_QOS: TopicQos = TopicQos {
+    history: 1,
+    subscriber_max_buffer: 4,
+    max_subscribers: 4,
+    max_publishers: 2,
+    max_slice_len: 0,
+};
+
+/// The QoS of a stage topic (fixed-size payloads).
+pub fn qos_of(topic: &str) -> TopicQos {
+    match topic {
+        crate::topic::APS_FRAMES => APS_QOS,
+        crate::topic::DVS_EVENTS => EVENTS_QOS,
+        _ => STAGE_QOS,
+    }
+}
+
 /// Node counters: every node of an instance publishes on one service.
 pub const STATS_QOS: TopicQos = TopicQos {
     history: 0,

@@ -7,8 +7,8 @@ use anyhow::{anyhow, bail, Context};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{ipc, CallbackProgression, WaitSetBuilder};
 use predator_messages::{
-    fixed_text, text_of, topic, ControlReply, NodeStats, COMMAND_RESTART, COMMAND_STATUS,
-    COMMAND_STOP, MAX_IOX2_NODES, NODE_RUNNING, STATS_QOS,
+    fixed_text, text_of, ControlReply, NodeStats, COMMAND_RESTART, COMMAND_STATUS, COMMAND_STOP,
+    NODE_RUNNING, STATS_QOS,
 };
 use predator_runtime::Instance;
 
@@ -191,21 +191,11 @@ fn stats_subscriber(
     node: &iceoryx2::prelude::Node<ipc::Service>,
     instance: &Instance,
 ) -> anyhow::Result<Subscriber<ipc::Service, NodeStats, ()>> {
-    let name = instance.service_name(topic::NODE_STATS)?;
-    node.service_builder(&name)
-        .publish_subscribe::<NodeStats>()
-        .history_size(STATS_QOS.history)
-        .subscriber_max_buffer_size(STATS_QOS.subscriber_max_buffer)
-        .max_subscribers(STATS_QOS.max_subscribers)
-        .max_publishers(STATS_QOS.max_publishers)
-        .max_nodes(MAX_IOX2_NODES)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| anyhow!("cannot open {name}: {e:?}"))?
+    predator_runtime::open_stats(node, instance)?
         .subscriber_builder()
         .buffer_size(STATS_QOS.subscriber_max_buffer)
         .create()
-        .map_err(|e| anyhow!("cannot subscribe to {name}: {e:?}"))
+        .map_err(|e| anyhow!("cannot subscribe to the node counters: {e:?}"))
 }
 
 /// Rereads the config and restarts node `name` with its new section.

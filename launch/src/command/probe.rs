@@ -144,6 +144,17 @@ pub fn list(instance: &Instance, window: Duration, json: bool) -> anyhow::Result
 /// Takes what waits on one service and returns how many samples that was.
 type Counter = Box<dyn Fn() -> usize>;
 
+/// A counter from `take_one`, which takes one waiting sample and says whether there was one.
+fn counting(take_one: impl Fn() -> bool + 'static) -> Counter {
+    Box::new(move || {
+        let mut n = 0;
+        while take_one() {
+            n += 1;
+        }
+        n
+    })
+}
+
 fn counter_for(node: &Node<ipc::Service>, name: &ServiceName, type_name: &str) -> Option<Counter> {
     fn fixed<T: Payload>(node: &Node<ipc::Service>, name: &ServiceName) -> Option<Counter> {
         let sub = node
@@ -154,13 +165,7 @@ fn counter_for(node: &Node<ipc::Service>, name: &ServiceName, type_name: &str) -
             .subscriber_builder()
             .create()
             .ok()?;
-        Some(Box::new(move || {
-            let mut n = 0;
-            while let Ok(Some(_)) = sub.receive() {
-                n += 1;
-            }
-            n
-        }))
+        Some(counting(move || matches!(sub.receive(), Ok(Some(_)))))
     }
     match type_name {
         "predator::v1::DvsEvent" => {
@@ -173,13 +178,7 @@ fn counter_for(node: &Node<ipc::Service>, name: &ServiceName, type_name: &str) -
                 .subscriber_builder()
                 .create()
                 .ok()?;
-            Some(Box::new(move || {
-                let mut n = 0;
-                while let Ok(Some(_)) = sub.receive() {
-                    n += 1;
-                }
-                n
-            }))
+            Some(counting(move || matches!(sub.receive(), Ok(Some(_)))))
         }
         "predator::v1::CnnInput" => fixed::<CnnInput>(node, name),
         "predator::v1::CnnOutput" => fixed::<CnnOutput>(node, name),

@@ -100,6 +100,10 @@ pub struct Accumulator {
     events_passed: u64,
     events_filtered: u64,
     time_jumps: u64,
+    /// DVS events per batch over the APS gate's window: (time of the batch's last event, count).
+    rate_window: std::collections::VecDeque<(i64, u32)>,
+    rate_window_events: u64,
+    aps_dropped: u64,
 }
 
 /// `(window_start_us, window_end_us)` when no window is open: every event opens one.
@@ -140,6 +144,9 @@ impl Accumulator {
             events_passed: 0,
             events_filtered: 0,
             time_jumps: 0,
+            rate_window: std::collections::VecDeque::new(),
+            rate_window_events: 0,
+            aps_dropped: 0,
         })
     }
 
@@ -232,6 +239,7 @@ impl Accumulator {
             self.time_jumps += 1;
         }
         self.last_event_t_us = Some(last.t_us);
+        self.note_rate(last.t_us, events.len());
         let rejected = match (self.params.filter_enabled, self.params.mode) {
             (true, FrameMode::Events) => self.run::<true, false>(events, &mut on_frame),
             (false, FrameMode::Events) => self.run::<false, false>(events, &mut on_frame),
@@ -340,9 +348,53 @@ impl Accumulator {
         }
     }
 
+    fn rate_window_us(&self) -> i64 {
+        (self.params.aps_rate_window_ms * 1000.0).round() as i64
+    }
+
+    /// Remembers `n` DVS events ending at `t_us` for the APS gate, forgetting what left the
+    /// window.
+    fn note_rate(&mut self, t_us: i64, n: usize) {
+        let n = n.min(u32::MAX as usize) as u32;
+        self.rate_window.push_back((t_us, n));
+        self.rate_window_events += u64::from(n);
+        let oldest = t_us.saturating_sub(self.rate_window_us());
+        while let Some(&(t, k)) = self.rate_window.front() {
+            // Also forget "future" entries: time went backwards (a new recording, a loop).
+            if t >= oldest && t <= t_us {
+                break;
+            }
+            self.rate_window.pop_front();
+            self.rate_window_events -= u64::from(k);
+        }
+    }
+
+    /// DVS events per second of sensor time over the last `aps_rate_window_ms` before the newest
+    /// event (raw input, before the filter).
+    pub fn dvs_event_rate_hz(&self) -> f64 {
+        self.rate_window_events as f64 / (self.rate_window_us() as f64 / 1e6)
+    }
+
+    /// Whether an APS frame should become a CNN input now: APS on, and the DVS event rate at or
+    /// above `aps_min_event_rate_hz`. A refused frame is counted in [`Self::aps_dropped`].
+    pub fn aps_wanted(&mut self) -> bool {
+        let wanted = self.params.aps_enabled
+            && self.dvs_event_rate_hz() >= self.params.aps_min_event_rate_hz;
+        if !wanted {
+            self.aps_dropped += 1;
+        }
+        wanted
+    }
+
+    /// APS frames refused by [`Self::aps_wanted`].
+    pub fn aps_dropped(&self) -> u64 {
+        self.aps_dropped
+    }
+
     /// Turns an APS frame into a CNN input: fills every field of `out` except `stamp`
     /// (`origin` [`INPUT_ORIGIN_APS`], times = exposure start and end, no events, `values` the
-    /// image then zeros). On an error `out` is left as it was.
+    /// image then zeros). On an error `out` is left as it was. The APS gate is the caller's: ask
+    /// [`Self::aps_wanted`] first.
     pub fn push_aps(&mut self, frame: &ApsFrame, out: &mut CnnInput) -> Result<(), ApsError> {
         let n = self.values.len();
         let (image, rest) = out.values.split_at_mut(n);

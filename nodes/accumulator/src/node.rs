@@ -1,17 +1,37 @@
-//! The accumulator stage's entry point: DVS event batches in, CNN inputs out.
+//! The accumulator stage's entry point: DVS event batches and APS frames in, CNN inputs out.
 
 use std::time::Duration;
 
 use iceoryx2::prelude::ipc;
-use predator_messages::{topic, CnnInput, BATCH_END_OF_STREAM};
+use predator_messages::{topic, ApsFrame, CnnInput, BATCH_END_OF_STREAM};
 use predator_runtime::{Flow, RuntimeError, StageNode, Wake};
 
 use crate::{Accumulator, AccumulatorParams};
 
 /// Batches taken per wake-up before the loop serves its timers again.
 const MAX_BATCHES_PER_WAKE: usize = 64;
-/// Upstream silence after which the input is reported stale.
+/// Upstream silence after which the event input is reported stale.
 const INPUT_DEADLINE: Duration = Duration::from_millis(500);
+
+/// The accumulator, made for the sensor size the data comes with (and remade if it changes).
+struct Sized {
+    params: AccumulatorParams,
+    acc: Option<Accumulator>,
+}
+
+impl Sized {
+    fn get(&mut self, width: u16, height: u16) -> Result<&mut Accumulator, crate::ParamsError> {
+        let fits = self
+            .acc
+            .as_ref()
+            .is_some_and(|a| a.width() == width && a.height() == height);
+        if !fits {
+            self.acc = Some(Accumulator::new(&self.params, width, height)?);
+            tracing::info!(width, height, "sensor size");
+        }
+        Ok(self.acc.as_mut().expect("just made"))
+    }
+}
 
 /// Runs the accumulator stage with `params_json` (the launcher's `PREDATOR_PARAMS`) until
 /// SIGTERM.
@@ -23,47 +43,64 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
         .map_err(|e| RuntimeError::Stage(e.to_string()))?;
     let node = StageNode::<ipc::Service>::from_env()?;
     let events = node.event_input(topic::DVS_EVENTS, Some(INPUT_DEADLINE))?;
+    // APS frames come rarely (or never, from an event-only source): no deadline.
+    let aps = node.input::<ApsFrame>(topic::APS_FRAMES, None)?;
     let cnn_input = node.output::<CnnInput>(topic::CNN_INPUT)?;
-    // Made on the first batch: the sensor's size comes with the events.
-    let mut acc: Option<Accumulator> = None;
+    let mut sized = Sized { params, acc: None };
 
-    node.run(&[&events], None, |wake| {
-        if wake != Wake::Input(0) {
-            return Ok(Flow::Continue);
-        }
+    node.run(&[&events, &aps], None, |wake| {
         let mut failure = None;
-        events.drain(MAX_BATCHES_PER_WAKE, |header, batch| {
-            let sized = acc
-                .as_ref()
-                .is_some_and(|a| a.width() == header.width && a.height() == header.height);
-            if !sized {
-                match Accumulator::new(&params, header.width, header.height) {
-                    Ok(a) => {
-                        tracing::info!(width = header.width, height = header.height, "sensor size");
-                        acc = Some(a);
+        match wake {
+            Wake::Input(0) => {
+                events.drain(MAX_BATCHES_PER_WAKE, |header, batch| {
+                    let acc = match sized.get(header.width, header.height) {
+                        Ok(a) => a,
+                        Err(e) => {
+                            // A malformed header: skip the batch, keep going.
+                            node.counters().rejected();
+                            tracing::warn!(error = %e, seq = header.stamp.seq, "event batch rejected");
+                            return;
+                        }
+                    };
+                    acc.push_events(batch, |frame| {
+                        if failure.is_none() {
+                            let sent = cnn_input.publish(&header.stamp, |out| frame.write_to(out));
+                            failure = sent.err();
+                        }
+                    });
+                    if header.flags & BATCH_END_OF_STREAM != 0 {
+                        tracing::info!("end of stream: the partial histogram is dropped");
+                        acc.reset();
                     }
-                    Err(e) => {
-                        // A malformed header (or an unsupported sensor): skip the batch, keep going.
-                        node.counters().rejected();
-                        tracing::warn!(error = %e, seq = header.stamp.seq, "event batch rejected");
+                })?;
+            }
+            Wake::Input(1) => {
+                aps.drain(4, |frame| {
+                    let acc = match sized.get(frame.width, frame.height) {
+                        Ok(a) => a,
+                        Err(e) => {
+                            node.counters().rejected();
+                            tracing::warn!(error = %e, seq = frame.stamp.seq, "APS frame rejected");
+                            return;
+                        }
+                    };
+                    if !acc.aps_wanted() {
+                        node.counters().discarded(1);
                         return;
                     }
-                }
+                    match cnn_input.try_publish(&frame.stamp, |out| acc.push_aps(frame, out)) {
+                        Ok(Ok(_)) => {}
+                        Ok(Err(e)) => {
+                            // A malformed frame (e.g. larger than a message holds): nothing sent.
+                            node.counters().rejected();
+                            tracing::warn!(error = %e, seq = frame.stamp.seq, "APS frame rejected");
+                        }
+                        Err(e) => failure = Some(e),
+                    }
+                })?;
             }
-            let Some(acc) = acc.as_mut() else { return };
-            acc.push_events(batch, |frame| {
-                if failure.is_some() {
-                    return;
-                }
-                if let Err(e) = cnn_input.publish(&header.stamp, |out| frame.write_to(out)) {
-                    failure = Some(e);
-                }
-            });
-            if header.flags & BATCH_END_OF_STREAM != 0 {
-                tracing::info!("end of stream: the partial histogram is dropped");
-                acc.reset();
-            }
-        })?;
+            _ => {}
+        }
         match failure {
             Some(e) => Err(e),
             None => Ok(Flow::Continue),

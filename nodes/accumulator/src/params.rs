@@ -85,6 +85,15 @@ pub struct AccumulatorParams {
     /// the last event of the previous *emitted* frame is dropped (counted, not emitted);
     /// finite and at least 0. Default 0.0 (no limit).
     pub min_frame_interval_ms: f64,
+    /// Turn APS frames into CNN inputs too. Default true.
+    pub aps_enabled: bool,
+    /// Drop APS frames while the DVS event rate is below this, in events per second of sensor
+    /// time (the paper's power saving: when nothing moves there is nothing to compute);
+    /// finite and at least 0. Default 0.0 (never drop).
+    pub aps_min_event_rate_hz: f64,
+    /// Window over which that DVS event rate is measured, in ms of sensor time; at least 0.001.
+    /// Default 100.0.
+    pub aps_rate_window_ms: f64,
 }
 
 impl Default for AccumulatorParams {
@@ -101,6 +110,9 @@ impl Default for AccumulatorParams {
             filter_subsample_shift: 0,
             filter_let_first_event_through: true,
             min_frame_interval_ms: 0.0,
+            aps_enabled: true,
+            aps_min_event_rate_hz: 0.0,
+            aps_rate_window_ms: 100.0,
         }
     }
 }
@@ -175,6 +187,22 @@ pub enum ParamsError {
         /// Largest allowed value, in ms.
         max_ms: f64,
     },
+    /// `aps_min_event_rate_hz` not finite or negative.
+    #[error("aps_min_event_rate_hz = {value_hz} must be a finite number of events per second, at least 0")]
+    ApsMinEventRate {
+        /// The value given, in Hz.
+        value_hz: f64,
+    },
+    /// `aps_rate_window_ms` not finite or out of `min_ms..=max_ms`.
+    #[error("aps_rate_window_ms = {value_ms} is not a number in {min_ms}..={max_ms}")]
+    ApsRateWindow {
+        /// The value given, in ms.
+        value_ms: f64,
+        /// Smallest allowed value, in ms.
+        min_ms: f64,
+        /// Largest allowed value, in ms.
+        max_ms: f64,
+    },
     /// The sensor size given to the accumulator has a zero side.
     #[error("sensor size {width}x{height}: both must be at least 1")]
     SensorSize {
@@ -197,6 +225,8 @@ impl ParamsError {
             Self::FilterDt { .. } => "filter_dt_ms",
             Self::FilterSubsampleShift { .. } => "filter_subsample_shift",
             Self::MinFrameInterval { .. } => "min_frame_interval_ms",
+            Self::ApsMinEventRate { .. } => "aps_min_event_rate_hz",
+            Self::ApsRateWindow { .. } => "aps_rate_window_ms",
             Self::SensorSize { .. } => "sensor_size",
         }
     }
@@ -259,6 +289,18 @@ impl AccumulatorParams {
             return Err(ParamsError::MinFrameInterval {
                 value_ms: self.min_frame_interval_ms,
                 min_ms: 0.0,
+                max_ms: MAX_TIME_MS,
+            });
+        }
+        if !(self.aps_min_event_rate_hz.is_finite() && self.aps_min_event_rate_hz >= 0.0) {
+            return Err(ParamsError::ApsMinEventRate {
+                value_hz: self.aps_min_event_rate_hz,
+            });
+        }
+        if !time_in_range(self.aps_rate_window_ms, MIN_TIME_MS) {
+            return Err(ParamsError::ApsRateWindow {
+                value_ms: self.aps_rate_window_ms,
+                min_ms: MIN_TIME_MS,
                 max_ms: MAX_TIME_MS,
             });
         }

@@ -52,5 +52,5 @@ pub use error::RuntimeError;
 pub use instance::{validate_instance_name, validate_node_name, Instance, NameError};
 pub use payload::Payload;
 pub use ports::{EventInput, EventOutput, Input, Output};
-pub use stage::{Flow, StageNode, Stop, Wake};
+pub use stage::{open_stats, with_qos, Flow, StageNode, Stop, Wake};
 pub use stats::Counters;

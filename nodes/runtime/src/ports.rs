@@ -41,6 +41,14 @@ pub(crate) fn consume_events<S: Service>(listener: &Listener<S>, service: &str) 
     }
 }
 
+/// Counts one received sample and the gap in its publisher's sequence before it.
+fn arrived(seq: &Cell<SeqTracker>, counters: &Counters, stamp: &Stamp) {
+    let mut tracker = seq.get();
+    let gap = tracker.observe(stamp.seq);
+    seq.set(tracker);
+    counters.received(stamp, gap);
+}
+
 /// Publishes fixed-size messages of type `T`.
 pub struct Output<S: Service, T: Payload> {
     pub(crate) service: String,
@@ -58,6 +66,22 @@ impl<S: Service, T: Payload> Output<S, T> {
     /// `fill` gets the slot as it is: it must write every field readers use (the stamp is
     /// written after it).
     pub fn publish(&self, origin: &Stamp, fill: impl FnOnce(&mut T)) -> Result<u64, RuntimeError> {
+        match self.try_publish(origin, |m| {
+            fill(m);
+            Ok::<(), std::convert::Infallible>(())
+        })? {
+            Ok(seq) => Ok(seq),
+            Err(never) => match never {},
+        }
+    }
+
+    /// Like [`Self::publish`], but `fill` may refuse: then nothing is sent (the slot goes back)
+    /// and its error is returned in the inner `Err`.
+    pub fn try_publish<E>(
+        &self,
+        origin: &Stamp,
+        fill: impl FnOnce(&mut T) -> Result<(), E>,
+    ) -> Result<Result<u64, E>, RuntimeError> {
         let mut slot = self
             .publisher
             .loan_uninit()
@@ -66,7 +90,9 @@ impl<S: Service, T: Payload> Output<S, T> {
         // (zero from the kernel or an earlier sample), and `T: Payload` guarantees that every bit
         // pattern is a valid `T`. No reference to it escapes `fill`.
         let message: &mut T = unsafe { &mut *slot.payload_mut().as_mut_ptr() };
-        fill(message);
+        if let Err(e) = fill(message) {
+            return Ok(Err(e));
+        }
         let seq = self.seq.get();
         *message.stamp_mut() = Stamp {
             seq,
@@ -83,7 +109,7 @@ impl<S: Service, T: Payload> Output<S, T> {
             .map_err(|e| RuntimeError::iox("notify on", &self.service, e))?;
         self.seq.set(seq + 1);
         self.counters.published(origin.origin_host_ns);
-        Ok(seq)
+        Ok(Ok(seq))
     }
 
     /// The full service name.
@@ -164,11 +190,7 @@ impl<S: Service, T: Payload> Input<S, T> {
             .receive()
             .map_err(|e| RuntimeError::iox("receive on", &self.service, e))?;
         if let Some(s) = &sample {
-            let stamp = *s.payload().stamp();
-            let mut tracker = self.seq.get();
-            let gap = tracker.observe(stamp.seq);
-            self.seq.set(tracker);
-            self.counters.received(&stamp, gap);
+            arrived(&self.seq, &self.counters, s.payload().stamp());
         }
         Ok(sample)
     }
@@ -245,10 +267,7 @@ impl<S: Service> EventInput<S> {
                 break;
             };
             let header = *sample.user_header();
-            let mut tracker = self.seq.get();
-            let gap = tracker.observe(header.stamp.seq);
-            self.seq.set(tracker);
-            self.counters.received(&header.stamp, gap);
+            arrived(&self.seq, &self.counters, &header.stamp);
             f(&header, sample.payload());
             n += 1;
         }

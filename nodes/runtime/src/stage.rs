@@ -4,14 +4,16 @@ use std::cell::Cell;
 use std::rc::Rc;
 use std::time::Duration;
 
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::{ipc, CallbackProgression, EventId, Node, WaitSetBuilder, WaitSetGuard};
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use predator_messages::{
-    env, fixed_text, topic, DvsEvent, EventBatchHeader, NodeStats, Stamp, TopicQos, EVENTS_QOS,
-    EVENT_NOTIFIER_DEAD, EVENT_NOTIFIER_DROPPED, MAX_IOX2_NODES, STAGE_QOS, STATS_QOS,
+    env, fixed_text, qos_of, topic, DvsEvent, EventBatchHeader, NodeStats, Stamp, TopicQos,
+    EVENTS_QOS, EVENT_NOTIFIER_DEAD, EVENT_NOTIFIER_DROPPED, MAX_IOX2_NODES, STATS_QOS,
 };
 
 use crate::ports::{consume_events, Wakeable};
@@ -50,6 +52,41 @@ pub enum Stop {
     Finished,
 }
 
+/// A publish-subscribe service of this runtime.
+type PubSub<S, T, H> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, H>;
+
+/// Applies a topic's QoS to a publish-subscribe builder: every participant of a topic, creator
+/// or opener, asks for the same, so opening can never fail on a mismatch.
+pub fn with_qos<P, H, S>(
+    builder: iceoryx2::service::builder::publish_subscribe::Builder<P, H, S>,
+    q: &TopicQos,
+) -> iceoryx2::service::builder::publish_subscribe::Builder<P, H, S>
+where
+    P: core::fmt::Debug + ?Sized + iceoryx2::prelude::ZeroCopySend + iceoryx2::prelude::IceoryxSend,
+    H: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
+    S: Service,
+{
+    builder
+        .history_size(q.history)
+        .subscriber_max_buffer_size(q.subscriber_max_buffer)
+        .max_subscribers(q.max_subscribers)
+        .max_publishers(q.max_publishers)
+        .max_nodes(MAX_IOX2_NODES)
+        .enable_safe_overflow(true)
+}
+
+/// Opens (or creates) the instance's node-counters service.
+pub fn open_stats<S: Service>(
+    node: &Node<S>,
+    instance: &Instance,
+) -> Result<PubSub<S, NodeStats, ()>, RuntimeError> {
+    let name = instance.service_name(topic::NODE_STATS)?;
+    let builder = node.service_builder(&name).publish_subscribe::<NodeStats>();
+    with_qos(builder, &STATS_QOS)
+        .open_or_create()
+        .map_err(|e| RuntimeError::iox("open", name.as_str(), e))
+}
+
 /// A stage's iceoryx2 node with its counters.
 pub struct StageNode<S: Service> {
     instance: Instance,
@@ -67,17 +104,7 @@ impl<S: Service> StageNode<S> {
         crate::validate_node_name(name)?;
         let node = instance.create_node::<S>(name)?;
         let stats_name = instance.service_name(topic::NODE_STATS)?;
-        let stats_service = node
-            .service_builder(&stats_name)
-            .publish_subscribe::<NodeStats>()
-            .history_size(STATS_QOS.history)
-            .subscriber_max_buffer_size(STATS_QOS.subscriber_max_buffer)
-            .max_subscribers(STATS_QOS.max_subscribers)
-            .max_publishers(STATS_QOS.max_publishers)
-            .max_nodes(MAX_IOX2_NODES)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| RuntimeError::iox("open", stats_name.as_str(), e))?;
+        let stats_service = open_stats(&node, &instance)?;
         let stats = stats_service
             .publisher_builder()
             .create()
@@ -133,36 +160,61 @@ impl<S: Service> StageNode<S> {
             .map_err(|e| RuntimeError::iox("open event service", full, e))
     }
 
-    /// Opens (or creates) `topic` for publishing messages of type `T`.
-    pub fn output<T: Payload>(&self, topic: &str) -> Result<Output<S, T>, RuntimeError> {
+    fn notifier(&self, full: &str) -> Result<Notifier<S>, RuntimeError> {
+        self.event_service(full)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| RuntimeError::iox("create notifier on", full, e))
+    }
+
+    fn listener(&self, full: &str) -> Result<Listener<S>, RuntimeError> {
+        self.event_service(full)?
+            .listener_builder()
+            .create()
+            .map_err(|e| RuntimeError::iox("create listener on", full, e))
+    }
+
+    fn fixed_service<T: Payload>(
+        &self,
+        topic: &str,
+    ) -> Result<(String, PubSub<S, T, ()>), RuntimeError> {
         let name = self.instance.service_name(topic)?;
         let full = name.as_str().to_string();
-        let q: TopicQos = STAGE_QOS;
-        let service = self
-            .node
-            .service_builder(&name)
-            .publish_subscribe::<T>()
-            .history_size(q.history)
-            .subscriber_max_buffer_size(q.subscriber_max_buffer)
-            .max_subscribers(q.max_subscribers)
-            .max_publishers(q.max_publishers)
-            .max_nodes(MAX_IOX2_NODES)
-            .enable_safe_overflow(true)
+        let builder = self.node.service_builder(&name).publish_subscribe::<T>();
+        let service = with_qos(builder, &qos_of(topic))
             .open_or_create()
             .map_err(|e| RuntimeError::iox("open", &full, e))?;
+        Ok((full, service))
+    }
+
+    fn events_service(
+        &self,
+        topic: &str,
+    ) -> Result<(String, PubSub<S, [DvsEvent], EventBatchHeader>), RuntimeError> {
+        let name = self.instance.service_name(topic)?;
+        let full = name.as_str().to_string();
+        let builder = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<[DvsEvent]>()
+            .user_header::<EventBatchHeader>();
+        let service = with_qos(builder, &EVENTS_QOS)
+            .open_or_create()
+            .map_err(|e| RuntimeError::iox("open", &full, e))?;
+        Ok((full, service))
+    }
+
+    /// Opens (or creates) `topic` for publishing messages of type `T`.
+    pub fn output<T: Payload>(&self, topic: &str) -> Result<Output<S, T>, RuntimeError> {
+        let (full, service) = self.fixed_service::<T>(topic)?;
         let publisher = service
             .publisher_builder()
             .create()
             .map_err(|e| RuntimeError::iox("create publisher on", &full, e))?;
-        let notifier = self
-            .event_service(&full)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| RuntimeError::iox("create notifier on", &full, e))?;
         Ok(Output {
+            notifier: self.notifier(&full)?,
             service: full,
             publisher,
-            notifier,
             seq: Cell::new(0),
             counters: self.counters.clone(),
         })
@@ -170,37 +222,17 @@ impl<S: Service> StageNode<S> {
 
     /// Opens (or creates) `topic` for publishing DVS event batches.
     pub fn event_output(&self, topic: &str) -> Result<EventOutput<S>, RuntimeError> {
-        let name = self.instance.service_name(topic)?;
-        let full = name.as_str().to_string();
-        let q = EVENTS_QOS;
-        let service = self
-            .node
-            .service_builder(&name)
-            .publish_subscribe::<[DvsEvent]>()
-            .user_header::<EventBatchHeader>()
-            .history_size(q.history)
-            .subscriber_max_buffer_size(q.subscriber_max_buffer)
-            .max_subscribers(q.max_subscribers)
-            .max_publishers(q.max_publishers)
-            .max_nodes(MAX_IOX2_NODES)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| RuntimeError::iox("open", &full, e))?;
+        let (full, service) = self.events_service(topic)?;
         let publisher = service
             .publisher_builder()
-            .initial_max_slice_len(q.max_slice_len)
+            .initial_max_slice_len(EVENTS_QOS.max_slice_len)
             .allocation_strategy(EventOutput::<S>::ALLOCATION)
             .create()
             .map_err(|e| RuntimeError::iox("create publisher on", &full, e))?;
-        let notifier = self
-            .event_service(&full)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| RuntimeError::iox("create notifier on", &full, e))?;
         Ok(EventOutput {
+            notifier: self.notifier(&full)?,
             service: full,
             publisher,
-            notifier,
             seq: Cell::new(0),
             counters: self.counters.clone(),
         })
@@ -213,35 +245,16 @@ impl<S: Service> StageNode<S> {
         topic: &str,
         deadline: Option<Duration>,
     ) -> Result<Input<S, T>, RuntimeError> {
-        let name = self.instance.service_name(topic)?;
-        let full = name.as_str().to_string();
-        let q = STAGE_QOS;
-        let service = self
-            .node
-            .service_builder(&name)
-            .publish_subscribe::<T>()
-            .history_size(q.history)
-            .subscriber_max_buffer_size(q.subscriber_max_buffer)
-            .max_subscribers(q.max_subscribers)
-            .max_publishers(q.max_publishers)
-            .max_nodes(MAX_IOX2_NODES)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| RuntimeError::iox("open", &full, e))?;
+        let (full, service) = self.fixed_service::<T>(topic)?;
         let subscriber = service
             .subscriber_builder()
-            .buffer_size(q.subscriber_max_buffer)
+            .buffer_size(qos_of(topic).subscriber_max_buffer)
             .create()
             .map_err(|e| RuntimeError::iox("create subscriber on", &full, e))?;
-        let listener = self
-            .event_service(&full)?
-            .listener_builder()
-            .create()
-            .map_err(|e| RuntimeError::iox("create listener on", &full, e))?;
         Ok(Input {
+            listener: self.listener(&full)?,
             service: full,
             subscriber,
-            listener,
             deadline,
             seq: Cell::default(),
             counters: self.counters.clone(),
@@ -254,36 +267,16 @@ impl<S: Service> StageNode<S> {
         topic: &str,
         deadline: Option<Duration>,
     ) -> Result<EventInput<S>, RuntimeError> {
-        let name = self.instance.service_name(topic)?;
-        let full = name.as_str().to_string();
-        let q = EVENTS_QOS;
-        let service = self
-            .node
-            .service_builder(&name)
-            .publish_subscribe::<[DvsEvent]>()
-            .user_header::<EventBatchHeader>()
-            .history_size(q.history)
-            .subscriber_max_buffer_size(q.subscriber_max_buffer)
-            .max_subscribers(q.max_subscribers)
-            .max_publishers(q.max_publishers)
-            .max_nodes(MAX_IOX2_NODES)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| RuntimeError::iox("open", &full, e))?;
+        let (full, service) = self.events_service(topic)?;
         let subscriber = service
             .subscriber_builder()
-            .buffer_size(q.subscriber_max_buffer)
+            .buffer_size(EVENTS_QOS.subscriber_max_buffer)
             .create()
             .map_err(|e| RuntimeError::iox("create subscriber on", &full, e))?;
-        let listener = self
-            .event_service(&full)?
-            .listener_builder()
-            .create()
-            .map_err(|e| RuntimeError::iox("create listener on", &full, e))?;
         Ok(EventInput {
+            listener: self.listener(&full)?,
             service: full,
             subscriber,
-            listener,
             deadline,
             seq: Cell::default(),
             counters: self.counters.clone(),

@@ -416,3 +416,40 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn the_aps_gate_follows_the_dvs_event_rate_over_its_window() {
+    let params = AccumulatorParams {
+        aps_min_event_rate_hz: 10_000.0,
+        aps_rate_window_ms: 100.0,
+        ..AccumulatorParams::default()
+    };
+    let mut acc = Accumulator::new(&params, 240, 180).unwrap();
+    assert!(!acc.aps_wanted(), "no events yet: nothing moves");
+    // 2000 events within 100 ms: 20 kHz.
+    let busy: Vec<DvsEvent> = (0..2000)
+        .map(|i| DvsEvent::new(i * 50, 10, 10, true))
+        .collect();
+    acc.push_events(&busy, |_| {});
+    assert!(
+        (acc.dvs_event_rate_hz() - 20_000.0).abs() < 1.0,
+        "{}",
+        acc.dvs_event_rate_hz()
+    );
+    assert!(acc.aps_wanted());
+    // Then one event 1 s later: the busy batch left the window.
+    acc.push_events(&[DvsEvent::new(1_100_000, 10, 10, true)], |_| {});
+    assert!((acc.dvs_event_rate_hz() - 10.0).abs() < 1e-6);
+    assert!(!acc.aps_wanted());
+    assert_eq!(acc.aps_dropped(), 2);
+
+    let off = AccumulatorParams {
+        aps_enabled: false,
+        ..AccumulatorParams::default()
+    };
+    let mut acc = Accumulator::new(&off, 240, 180).unwrap();
+    assert!(!acc.aps_wanted());
+    let on = AccumulatorParams::default();
+    let mut acc = Accumulator::new(&on, 240, 180).unwrap();
+    assert!(acc.aps_wanted(), "threshold 0: every APS frame is wanted");
+}
