@@ -22,6 +22,7 @@ pub mod report;
 pub mod restart;
 pub mod stages;
 pub mod supervisor;
+pub mod truth;
 
 use std::time::Duration;
 

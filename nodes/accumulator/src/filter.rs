@@ -14,6 +14,34 @@
 //!
 //! Events outside the sensor (`x >= width` or `y >= height`) are rejected and counted as
 //! filtered; they never touch the map.
+//!
+//! # Compared with dv-processing
+//!
+//! dv-processing's `BackgroundActivityNoiseFilter` (as found by experiment with its Python
+//! package 2.0.4; `tests/dv_crosscheck.rs` checks all but the last point below against it) uses
+//! the mirror rule: each event writes its timestamp into its *own* pixel of a map that starts
+//! at 0, and passes when one of its neighbours inside the sensor (up to 8, never the pixel
+//! itself) has `t - stamp < dt`, strictly, as here. Polarity plays no part in either. Both
+//! rules look at the 8-neighbourhood without the own pixel, and an event stamps the map whether
+//! it passes or not, so for interior events in time order jAER's "latest neighbour stamp in my
+//! cell" and dv-processing's "any neighbour's latest stamp" are the same test. They differ in:
+//!
+//! - **Border events.** Here an event on the border stamps nothing; in dv-processing it stamps
+//!   its pixel like any other. So an event supported only by border events (its neighbours on
+//!   the border, or itself on the border next to another border event) passes there and not
+//!   here. Support *from* the interior reaches border events the same way in both.
+//! - **Start-up and first events.** dv-processing's map starts at 0, so until `t >= dt` every
+//!   event passes (on a sensor of more than one pixel), and after that a pixel whose neighbours
+//!   never fired gives no support. Here a never-stamped cell passes its event exactly when
+//!   `let_first_event_through` is on (the stage's default), at any time.
+//! - **Time going backwards.** Here `t - stamp < 0` passes (kept from jAER); dv-processing's
+//!   event store refuses an event earlier than the previous one, and negative timestamps.
+//! - **No subsampling** there (`subsample_shift` 0 only), and coordinates are not checked: an
+//!   event outside the declared resolution is not rejected (in an experiment one passed).
+//!
+//! So with `let_first_event_through` off, on events in time order, the events that pass here
+//! are a subset of those that pass there; from `t >= dt` on, the two differ exactly at the
+//! events whose only neighbours that fired within `dt` before them are on the border.
 
 use predator_messages::DvsEvent;
 

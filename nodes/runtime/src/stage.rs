@@ -54,6 +54,8 @@ pub enum Stop {
 
 /// A publish-subscribe service of this runtime.
 type PubSub<S, T, H> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, H>;
+/// The DVS event batch service.
+type EventPubSub<S> = PubSub<S, [DvsEvent], EventBatchHeader>;
 
 /// Applies a topic's QoS to a publish-subscribe builder: every participant of a topic, creator
 /// or opener, asks for the same, so opening can never fail on a mismatch.
@@ -187,10 +189,7 @@ impl<S: Service> StageNode<S> {
         Ok((full, service))
     }
 
-    fn events_service(
-        &self,
-        topic: &str,
-    ) -> Result<(String, PubSub<S, [DvsEvent], EventBatchHeader>), RuntimeError> {
+    fn events_service(&self, topic: &str) -> Result<(String, EventPubSub<S>), RuntimeError> {
         let name = self.instance.service_name(topic)?;
         let full = name.as_str().to_string();
         let builder = self

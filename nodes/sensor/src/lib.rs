@@ -68,3 +68,4 @@ pub enum SensorError {
     Synthetic(#[from] SyntheticError),
 }
 pub mod node;
+pub mod pacing;
