@@ -18,6 +18,32 @@ pub struct Cli {
     pub command: Command,
 }
 
+/// `predator recording ...`.
+#[derive(Debug, Subcommand)]
+pub enum RecordingCommand {
+    /// Format, chip, duration, event/frame/IMU counts, skipped words and the event rate over
+    /// time of a recording (AEDAT 2.0).
+    Info {
+        /// The recording.
+        file: PathBuf,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the synthetic scene as an AEDAT 2.0 recording, with its ground truth as a
+    /// TargetLabeler file beside it (`<stem>-targets.txt`), as PRED18 ships its data.
+    Synth {
+        /// The recording to write (e.g. synth.aedat).
+        out: PathBuf,
+        /// Seconds of recording time.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Seed of the scene.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+}
+
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
@@ -94,6 +120,38 @@ pub enum Command {
         /// When listing: measure rates over this many seconds.
         #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
         window: f64,
+    },
+    /// Run the accumulator offline over a recording (same code, same default parameters as the
+    /// live stage) and write the CNN inputs as PNG images (one each, and grid.png), or with
+    /// --json one JSON object per input per line (with the ground-truth class when a
+    /// TargetLabeler file lies beside the recording).
+    Frames {
+        /// The recording (AEDAT 2.0, as jAER writes it).
+        recording: PathBuf,
+        /// Folder for the PNG images.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// One JSON object per CNN input per line on stdout.
+        #[arg(long)]
+        json: bool,
+        /// Take the accumulator parameters from this launch config.
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+        /// The accumulator node of that config.
+        #[arg(long, default_value = "accumulator")]
+        node: String,
+        /// The TargetLabeler file (default: `<recording>-targets.txt` beside it, if present).
+        #[arg(long, value_name = "FILE")]
+        labels: Option<PathBuf>,
+        /// Stop after N inputs.
+        #[arg(long, value_name = "N")]
+        max: Option<u64>,
+    },
+    /// Recordings: look inside one, or make one.
+    Recording {
+        /// What to do with recordings.
+        #[command(subcommand)]
+        command: RecordingCommand,
     },
     /// List the built-in stages.
     Stages,

@@ -252,7 +252,7 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
         let params_json = match &kind {
             NodeKind::Builtin(stage) => {
                 let stage = stages::find(stage).expect("node_kind checked the stage");
-                check_params(&ctx, &key_path, stage, params_value)?
+                check_params(&ctx, &key_path, stage, params_value, base)?
             }
             NodeKind::Command { .. } => external_params(&ctx, &key_path, params_value)?,
         };
@@ -451,6 +451,7 @@ fn check_params(
     key_path: &str,
     stage: &BuiltinStage,
     params: Option<&Spanned<DeValue<'_>>>,
+    base: &Path,
 ) -> Result<String, ConfigError> {
     let key = format!("{key_path}.params");
     let (span, table) = match params {
@@ -461,7 +462,7 @@ fn check_params(
         None => (0..0, DeTable::new()),
     };
     let de = toml::de::Deserializer::from(Spanned::new(span.clone(), table));
-    (stage.check_params)(de).map_err(|e| match e {
+    (stage.check_params)(de, base).map_err(|e| match e {
         stages::ParamsError::Toml(e) => {
             let inner = e.span().unwrap_or(span.clone());
             let mut err = ctx.at(inner.clone(), &key, e.message().to_string());

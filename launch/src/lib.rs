@@ -105,6 +105,34 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
             }
             result
         }
+        Command::Frames {
+            recording,
+            out,
+            json,
+            config,
+            node,
+            labels,
+            max,
+        } => command::frames::run(&command::frames::FramesOptions {
+            recording,
+            out,
+            json,
+            config,
+            node,
+            labels,
+            max,
+        }),
+        Command::Recording { command } => match command {
+            cli::RecordingCommand::Info { file, json } => {
+                command::recording::print_info(&file, json)
+            }
+            cli::RecordingCommand::Synth { out, seconds, seed } => {
+                if !(seconds.is_finite() && seconds > 0.0) {
+                    bail!("--seconds must be positive");
+                }
+                command::recording::synth(&out, seconds, seed)
+            }
+        },
         Command::Stages => {
             for s in stages::STAGES {
                 println!("{:<14} {}", s.name, s.about);

@@ -3,6 +3,8 @@
 //! A stage is absent from this table until it is really built; a config naming it gets an
 //! "unknown stage" error, never a stand-in.
 
+use std::path::Path;
+
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
@@ -26,18 +28,19 @@ pub struct BuiltinStage {
     pub name: &'static str,
     /// One line for `--help` and errors.
     pub about: &'static str,
-    /// Checks a `params` table and returns it as JSON for the node process.
-    pub check_params: fn(toml::de::Deserializer<'_>) -> Result<String, ParamsError>,
+    /// Checks a `params` table and returns it as JSON for the node process; file paths in it
+    /// are resolved against the launch config's folder (the second argument).
+    pub check_params: fn(toml::de::Deserializer<'_>, &Path) -> Result<String, ParamsError>,
     /// Runs the stage in this process (`predator node STAGE`), with its params as JSON.
     pub run: fn(&str) -> anyhow::Result<()>,
 }
 
 fn check<P: DeserializeOwned + Serialize>(
     de: toml::de::Deserializer<'_>,
-    validate: impl FnOnce(&P) -> Result<(), (String, String)>,
+    validate: impl FnOnce(&mut P) -> Result<(), (String, String)>,
 ) -> Result<String, ParamsError> {
-    let params = P::deserialize(de).map_err(ParamsError::Toml)?;
-    validate(&params)
+    let mut params = P::deserialize(de).map_err(ParamsError::Toml)?;
+    validate(&mut params)
         .map_err(|(parameter, message)| ParamsError::Invalid { parameter, message })?;
     serde_json::to_string(&params).map_err(|e| ParamsError::Invalid {
         parameter: String::new(),
@@ -45,11 +48,12 @@ fn check<P: DeserializeOwned + Serialize>(
     })
 }
 
-fn check_sensor(de: toml::de::Deserializer<'_>) -> Result<String, ParamsError> {
+fn check_sensor(de: toml::de::Deserializer<'_>, base: &Path) -> Result<String, ParamsError> {
     check::<predator_sensor::SensorParams>(de, |p| {
-        p.validate().map_err(|e| {
+        p.resolve(base).map_err(|e| {
             let parameter = match &e {
                 predator_sensor::SensorError::Synthetic(s) => synthetic_param(s),
+                predator_sensor::SensorError::Replay(r) => r.parameter(),
                 #[allow(unreachable_patterns)] // SensorError is #[non_exhaustive]
                 _ => "source",
             };
@@ -69,7 +73,7 @@ fn synthetic_param(e: &predator_sensor::SyntheticError) -> &'static str {
     }
 }
 
-fn check_accumulator(de: toml::de::Deserializer<'_>) -> Result<String, ParamsError> {
+fn check_accumulator(de: toml::de::Deserializer<'_>, _base: &Path) -> Result<String, ParamsError> {
     check::<predator_accumulator::AccumulatorParams>(de, |p| {
         p.validate()
             .map_err(|e| (e.parameter().to_string(), e.to_string()))
@@ -80,7 +84,7 @@ fn check_accumulator(de: toml::de::Deserializer<'_>) -> Result<String, ParamsErr
 pub const STAGES: &[BuiltinStage] = &[
     BuiltinStage {
         name: "sensor",
-        about: "produces DVS event batches (source = \"synthetic\": a deterministic moving prey)",
+        about: "produces DVS event batches and APS frames (source = \"synthetic\" or \"aedat\")",
         check_params: check_sensor,
         run: |params| Ok(predator_sensor::node::run(params)?),
     },

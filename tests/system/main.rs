@@ -10,4 +10,5 @@ mod config_errors;
 mod control;
 mod isolation;
 mod pipeline;
+mod recordings;
 mod supervision;

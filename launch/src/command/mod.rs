@@ -1,5 +1,7 @@
 //! One module per subcommand.
 
 pub mod control;
+pub mod frames;
 pub mod launch;
 pub mod probe;
+pub mod recording;

@@ -2,9 +2,10 @@
 //!
 //! Every other stage sees the camera only through the batches this stage publishes: slices of
 //! [`predator_messages::DvsEvent`] in time order, in jAER coordinates (origin lower-left). For now
-//! the only source is [`synthetic`], a deterministic scene of a prey robot moving across a DAVIS240
-//! field of view, a function of its parameters and seed alone, never of the wall clock. AEDAT
-//! recordings and DV network streams are to come as further [`SourceParams`] variants.
+//! the sources are [`synthetic`], a deterministic scene of a prey robot moving across a DAVIS240
+//! field of view (a function of its parameters and seed alone, never of the wall clock), and
+//! [`replay`] of AEDAT 2.0 recordings ([`aedat2`], with TargetLabeler ground truth in [`labels`]).
+//! AEDAT 3.1/4.0 and DV network streams are to come as further [`SourceParams`] variants.
 //!
 //! A launch config chooses the source with a `source` key next to that source's own fields, each
 //! of which has a default; a misspelt field is an error, not silently ignored:
@@ -17,8 +18,12 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod aedat2;
+pub mod labels;
+pub mod replay;
 pub mod synthetic;
 
+pub use replay::{ReplayError, ReplayParams};
 pub use synthetic::{BatchInfo, SyntheticError, SyntheticParams, SyntheticSource, TargetBox};
 
 use serde::{Deserialize, Serialize};
@@ -35,10 +40,12 @@ pub struct SensorParams {
 }
 
 impl SensorParams {
-    /// Checks the parameters of the chosen source.
-    pub fn validate(&self) -> Result<(), SensorError> {
-        match &self.source {
+    /// Checks the parameters of the chosen source; relative file paths are resolved against
+    /// `base` (the launch config's folder) and replaced by the resolved ones.
+    pub fn resolve(&mut self, base: &std::path::Path) -> Result<(), SensorError> {
+        match &mut self.source {
             SourceParams::Synthetic(params) => Ok(params.validate()?),
+            SourceParams::Aedat(params) => Ok(params.resolve(base)?),
         }
     }
 }
@@ -51,6 +58,8 @@ impl SensorParams {
 pub enum SourceParams {
     /// The deterministic synthetic scene ([`SyntheticSource`]).
     Synthetic(SyntheticParams),
+    /// A replayed AEDAT 2.0 recording ([`ReplayParams`]).
+    Aedat(ReplayParams),
 }
 
 impl Default for SourceParams {
@@ -66,6 +75,9 @@ pub enum SensorError {
     /// The synthetic source's parameters are out of range.
     #[error(transparent)]
     Synthetic(#[from] SyntheticError),
+    /// The replay's parameters are out of range, or its recording is missing.
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
 }
 pub mod node;
 pub mod pacing;

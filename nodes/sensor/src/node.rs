@@ -1,38 +1,98 @@
-//! The sensor stage's entry point: the source, paced by its own sensor clock, publishing DVS
-//! event batches into iceoryx2.
+//! The sensor stage's entry point: a source, paced by its own sensor clock, publishing DVS event
+//! batches (and APS frames) into iceoryx2.
 
+use std::io::BufReader;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
-use predator_messages::{topic, DvsEvent, EventBatchHeader, Stamp};
-use predator_runtime::{clock, Flow, RuntimeError, StageNode, Stop, Wake};
+use predator_messages::{topic, ApsFrame, DvsEvent, EventBatchHeader, Stamp, BATCH_END_OF_STREAM};
+use predator_runtime::{clock, EventOutput, Flow, Output, RuntimeError, StageNode, Wake};
 
-use crate::{SensorParams, SourceParams, SyntheticSource};
+use crate::aedat2::{Aedat2Reader, Packet};
+use crate::pacing::{batches, BatchLimits, Pacer};
+use crate::{ReplayParams, SensorParams, SourceParams, SyntheticParams, SyntheticSource};
 
 /// Most batches one wake-up publishes when the stage fell behind (a loaded machine), so the loop
 /// still serves its timers; the rest follows on the next wake-up.
 const MAX_BATCHES_PER_WAKE: usize = 256;
+/// How often a replay looks at what is due.
+const REPLAY_TICK: Duration = Duration::from_millis(1);
 
 /// Runs the sensor stage with `params_json` (the launcher's `PREDATOR_PARAMS`) until SIGTERM or
 /// the end of the source.
 pub fn run(params_json: &str) -> Result<(), RuntimeError> {
-    let params: SensorParams = serde_json::from_str(params_json)
+    let mut params: SensorParams = serde_json::from_str(params_json)
         .map_err(|e| RuntimeError::Stage(format!("sensor params: {e}")))?;
+    // The launcher resolved relative paths already; this checks again, in this process.
     params
-        .validate()
+        .resolve(std::path::Path::new("."))
         .map_err(|e| RuntimeError::Stage(e.to_string()))?;
     let node = StageNode::<ipc::Service>::from_env()?;
-    let SourceParams::Synthetic(synthetic) = params.source;
+    let events = node.event_output(topic::DVS_EVENTS)?;
+    match params.source {
+        SourceParams::Synthetic(p) => run_synthetic(&node, &events, p),
+        SourceParams::Aedat(p) => {
+            let frames = node.output::<ApsFrame>(topic::APS_FRAMES)?;
+            run_replay(&node, &events, &frames, &p)
+        }
+    }
+}
+
+fn header(first: &DvsEvent, last: &DvsEvent, width: u16, height: u16) -> EventBatchHeader {
+    EventBatchHeader {
+        first_t_us: first.t_us,
+        last_t_us: last.t_us,
+        width,
+        height,
+        ..EventBatchHeader::default()
+    }
+}
+
+fn origin(t_us: i64) -> Stamp {
+    Stamp {
+        origin_t_us: t_us,
+        origin_host_ns: clock::now_host_ns(),
+        ..Stamp::default()
+    }
+}
+
+/// Publishes the end of the stream: an empty batch with [`BATCH_END_OF_STREAM`].
+fn end_of_stream(
+    events: &EventOutput<ipc::Service>,
+    t_us: i64,
+    width: u16,
+    height: u16,
+) -> Result<(), RuntimeError> {
+    let h = EventBatchHeader {
+        first_t_us: t_us,
+        last_t_us: t_us,
+        width,
+        height,
+        flags: BATCH_END_OF_STREAM,
+        ..EventBatchHeader::default()
+    };
+    events.publish(h, &origin(t_us), &[]).map(|_| ())
+}
+
+fn run_synthetic(
+    node: &StageNode<ipc::Service>,
+    events_out: &EventOutput<ipc::Service>,
+    params: SyntheticParams,
+) -> Result<(), RuntimeError> {
     let mut source =
-        SyntheticSource::new(synthetic).map_err(|e| RuntimeError::Stage(e.to_string()))?;
-    let events_out = node.event_output(topic::DVS_EVENTS)?;
+        SyntheticSource::new(params).map_err(|e| RuntimeError::Stage(e.to_string()))?;
     let period = Duration::from_micros(source.period_us().max(50) as u64);
+    let (width, height) = (source.width(), source.height());
     let mut batch: Vec<DvsEvent> = Vec::with_capacity(source.events_per_batch_max());
     let started = Instant::now();
     // Sensor time that has been published so far.
     let mut published_until_us: i64 = 0;
+    let limits = BatchLimits {
+        max_events: EventOutput::<ipc::Service>::MAX_EVENTS,
+        max_span_us: i64::MAX,
+    };
 
-    let stop = node.run(&[], Some(period), |wake| {
+    node.run(&[], Some(period), |wake| {
         if wake != Wake::Tick {
             return Ok(Flow::Continue);
         }
@@ -44,33 +104,14 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
             let Some(info) = source.next_batch(&mut batch) else {
                 return Ok(Flow::Stop);
             };
-            let header = EventBatchHeader {
-                first_t_us: info.first_t_us,
-                last_t_us: info.last_t_us,
-                width: source.width(),
-                height: source.height(),
-                flags: info.header_flags(),
-                ..EventBatchHeader::default()
-            };
-            let origin = Stamp {
-                origin_t_us: info.last_t_us,
-                origin_host_ns: clock::now_host_ns(),
-                ..Stamp::default()
-            };
-            if batch.is_empty() && info.end_of_stream {
-                events_out.publish(header, &origin, &[])?;
-            }
             // A source may be configured with larger batches than a message holds: split them.
-            for chunk in batch.chunks(predator_runtime::EventOutput::<ipc::Service>::MAX_EVENTS) {
-                let header = EventBatchHeader {
-                    first_t_us: chunk[0].t_us,
-                    last_t_us: chunk[chunk.len() - 1].t_us,
-                    ..header
-                };
-                events_out.publish(header, &origin, chunk)?;
+            for chunk in batches(&batch, limits) {
+                let h = header(&chunk[0], &chunk[chunk.len() - 1], width, height);
+                events_out.publish(h, &origin(info.last_t_us), chunk)?;
             }
             if info.end_of_stream {
                 tracing::info!(t_us = info.last_t_us, "end of the synthetic recording");
+                end_of_stream(events_out, info.last_t_us, width, height)?;
                 return Ok(Flow::Stop);
             }
             if info.part + 1 == info.parts {
@@ -79,8 +120,149 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
         }
         Ok(Flow::Continue)
     })?;
-    if stop == Stop::Finished {
-        tracing::info!("sensor source finished");
+    Ok(())
+}
+
+/// A recording being replayed: the reader and the decoded packet not yet published.
+struct Replay {
+    reader: Aedat2Reader<BufReader<std::fs::File>>,
+    packet: Packet,
+    /// Events of `packet` already published.
+    next_event: usize,
+    /// Frames of `packet` already published.
+    next_frame: usize,
+    /// Events before this recording time are skipped (`start_offset_s`).
+    skip_before_us: Option<i64>,
+}
+
+impl Replay {
+    fn open(p: &ReplayParams) -> Result<Self, RuntimeError> {
+        let file = std::fs::File::open(&p.path)
+            .map_err(|e| RuntimeError::Stage(format!("cannot open {}: {e}", p.path.display())))?;
+        let reader = Aedat2Reader::new(BufReader::with_capacity(1 << 20, file))
+            .map_err(|e| RuntimeError::Stage(format!("{}: {e}", p.path.display())))?;
+        Ok(Self {
+            reader,
+            packet: Packet::default(),
+            next_event: 0,
+            next_frame: 0,
+            skip_before_us: None,
+        })
     }
+
+    /// Makes sure some data waits to be published; false at the end of the recording.
+    fn fill(&mut self, p: &ReplayParams) -> Result<bool, RuntimeError> {
+        while self.next_event >= self.packet.events.len()
+            && self.next_frame >= self.packet.frames.len()
+        {
+            self.next_event = 0;
+            self.next_frame = 0;
+            let more = self
+                .reader
+                .next_packet(p.max_events_per_batch, &mut self.packet)
+                .map_err(|e| RuntimeError::Stage(format!("{}: {e}", p.path.display())))?;
+            if !more {
+                return Ok(false);
+            }
+            if let Some(first) = self.packet.events.first() {
+                let skip = *self
+                    .skip_before_us
+                    .get_or_insert(first.t_us + (p.start_offset_s * 1e6) as i64);
+                self.packet.events.retain(|e| e.t_us >= skip);
+                self.packet.frames.retain(|f| f.frame_end_t_us >= skip);
+            }
+        }
+        Ok(true)
+    }
+
+    /// Recording time of the next thing to publish.
+    fn next_t_us(&self) -> Option<i64> {
+        let e = self.packet.events.get(self.next_event).map(|e| e.t_us);
+        let f = self
+            .packet
+            .frames
+            .get(self.next_frame)
+            .map(|f| f.frame_end_t_us);
+        match (e, f) {
+            (Some(e), Some(f)) => Some(e.min(f)),
+            (e, f) => e.or(f),
+        }
+    }
+}
+
+fn run_replay(
+    node: &StageNode<ipc::Service>,
+    events_out: &EventOutput<ipc::Service>,
+    frames_out: &Output<ipc::Service, ApsFrame>,
+    p: &ReplayParams,
+) -> Result<(), RuntimeError> {
+    let mut replay = Replay::open(p)?;
+    let (width, height) = (replay.reader.header().width, replay.reader.header().height);
+    tracing::info!(path = %p.path.display(), width, height, speed = p.speed, "replaying");
+    let limits = BatchLimits {
+        max_events: p.max_events_per_batch,
+        max_span_us: (p.max_batch_span_ms * 1000.0).round() as i64,
+    };
+    let mut pacer = Pacer::new(p.speed);
+    let mut last_t_us = 0;
+    let mut skipped_reported = 0u64;
+
+    node.run(&[], Some(REPLAY_TICK), |wake| {
+        if wake != Wake::Tick {
+            return Ok(Flow::Continue);
+        }
+        let now = Instant::now();
+        for _ in 0..MAX_BATCHES_PER_WAKE {
+            if !replay.fill(p)? {
+                if p.loop_playback {
+                    tracing::info!("end of the recording: looping");
+                    replay = Replay::open(p)?;
+                    skipped_reported = 0;
+                    pacer.reanchor();
+                    continue;
+                }
+                tracing::info!(t_us = last_t_us, "end of the recording");
+                end_of_stream(events_out, last_t_us, width, height)?;
+                return Ok(Flow::Stop);
+            }
+            let Some(t) = replay.next_t_us() else {
+                continue;
+            };
+            if pacer.due(t, now) > now {
+                break;
+            }
+            // Frames finished by now go first, then one batch of events.
+            let frame_due = replay
+                .packet
+                .frames
+                .get(replay.next_frame)
+                .is_some_and(|f| f.frame_end_t_us <= t);
+            if frame_due {
+                let frame = &replay.packet.frames[replay.next_frame];
+                let stamp = origin(frame.frame_end_t_us);
+                frames_out.publish(&stamp, |out| *out = **frame)?;
+                replay.next_frame += 1;
+                continue;
+            }
+            let rest = &replay.packet.events[replay.next_event..];
+            let Some(batch) = batches(rest, limits).next() else {
+                continue;
+            };
+            let (first, last) = (&batch[0], &batch[batch.len() - 1]);
+            // Invalid words the reader skipped since the previous batch (a fresh reader after a
+            // loop starts counting again).
+            let skipped = replay.reader.stats().skipped.total();
+            let new_skips = skipped.saturating_sub(skipped_reported);
+            skipped_reported = skipped;
+            let h = EventBatchHeader {
+                skipped_events: new_skips.min(u64::from(u32::MAX)) as u32,
+                ..header(first, last, width, height)
+            };
+            events_out.publish(h, &origin(last.t_us), batch)?;
+            last_t_us = last.t_us;
+            replay.next_event += batch.len();
+        }
+        Ok(Flow::Continue)
+    })?;
     Ok(())
 }

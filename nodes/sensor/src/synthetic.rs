@@ -1348,7 +1348,9 @@ mod tests {
             "source = \"synthetic\"\nseed = 7\nevent_rate_hz = 1000\nnoise_fraction = 0.5\n",
         )
         .unwrap();
-        let SourceParams::Synthetic(p) = &parsed.source;
+        let SourceParams::Synthetic(p) = &parsed.source else {
+            panic!("not synthetic: {parsed:?}")
+        };
         assert_eq!(
             *p,
             SyntheticParams {
@@ -1358,7 +1360,8 @@ mod tests {
                 ..params()
             }
         );
-        parsed.validate().unwrap();
+        let mut parsed = parsed;
+        parsed.resolve(std::path::Path::new(".")).unwrap();
 
         let defaults: SensorParams = toml::from_str("source = \"synthetic\"").unwrap();
         assert_eq!(defaults, SensorParams::default());
@@ -1374,7 +1377,9 @@ mod tests {
         }
         let launch: Launch =
             toml::from_str("[sensor]\nsource = \"synthetic\"\nduration_s = 2.5\n").unwrap();
-        let SourceParams::Synthetic(p) = launch.sensor.source;
+        let SourceParams::Synthetic(p) = launch.sensor.source else {
+            panic!("not synthetic")
+        };
         assert_eq!(p.duration_s, 2.5);
     }
 
@@ -1383,7 +1388,8 @@ mod tests {
         for text in [
             "source = \"synthetic\"\nsead = 7\n",
             "source = \"synthetic\"\nevent_rate = 1000.0\n",
-            "source = \"aedat\"\n",
+            "source = \"dv-tcp\"\n",
+            "source = \"aedat\"\nspeeed = 2.0\n",
             "seed = 7\n",
             "source = \"synthetic\"\nseed = -1\n",
             "source = \"synthetic\"\nwidth = 70000\n",
@@ -1397,10 +1403,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("sead"), "{err}");
-        let bad: SensorParams =
+        let mut bad: SensorParams =
             toml::from_str("source = \"synthetic\"\nnoise_fraction = 2.0\n").unwrap();
         assert!(matches!(
-            bad.validate(),
+            bad.resolve(std::path::Path::new(".")),
             Err(crate::SensorError::Synthetic(SyntheticError::OutOfRange {
                 param: "noise_fraction",
                 ..

@@ -1,0 +1,250 @@
+//! `predator frames`: the accumulator run offline over a recording, with the same code and the
+//! same default parameters as the live stage, writing the CNN inputs as pictures or JSON lines.
+
+use std::io::{BufReader, IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use predator_accumulator::{Accumulator, AccumulatorParams};
+use predator_messages::{CnnInput, Stamp, CNN_MAX_SIDE, CNN_OUTPUT_NAMES, INPUT_ORIGIN_APS};
+use predator_sensor::aedat2::{Aedat2Reader, Packet};
+use predator_sensor::labels::{parse_labels, Labels};
+use serde_json::json;
+
+use crate::config::{self, NodeKind};
+use crate::images::{self, Grid};
+use crate::truth::{self, SizeThresholds};
+
+/// Options of `predator frames`.
+pub struct FramesOptions {
+    /// The recording (AEDAT 2.0).
+    pub recording: PathBuf,
+    /// Folder for the PNG images (one per input, and grid.png).
+    pub out: Option<PathBuf>,
+    /// One JSON object per CNN input per line on stdout.
+    pub json: bool,
+    /// Take the accumulator parameters from this launch config ...
+    pub config: Option<PathBuf>,
+    /// ... from this node of it.
+    pub node: String,
+    /// A TargetLabeler file (default: the one beside the recording, if any).
+    pub labels: Option<PathBuf>,
+    /// Stop after this many inputs.
+    pub max: Option<u64>,
+}
+
+/// Inputs shown in grid.png.
+const GRID_TILES: usize = 100;
+/// Events read per packet.
+const PACKET_EVENTS: usize = 8192;
+
+fn params(opts: &FramesOptions) -> anyhow::Result<AccumulatorParams> {
+    let Some(path) = &opts.config else {
+        return Ok(AccumulatorParams::default());
+    };
+    let cfg = config::load(path)?;
+    let node = cfg
+        .node(&opts.node)
+        .with_context(|| format!("no node `{}` in {}", opts.node, path.display()))?;
+    if node.kind != NodeKind::Builtin("accumulator") {
+        bail!(
+            "node `{}` of {} is not an accumulator stage",
+            opts.node,
+            path.display()
+        );
+    }
+    Ok(serde_json::from_str(&node.params_json)?)
+}
+
+/// The TargetLabeler file PRED18 ships beside `recording`: `<stem>-targets.txt` (or
+/// `<stem>-targets-resized-targets.txt`).
+pub fn labels_beside(recording: &Path) -> Option<PathBuf> {
+    let stem = recording.file_stem()?.to_string_lossy().into_owned();
+    let dir = recording.parent().unwrap_or(Path::new("."));
+    [
+        format!("{stem}-targets.txt"),
+        format!("{stem}-targets-resized-targets.txt"),
+    ]
+    .into_iter()
+    .map(|name| dir.join(name))
+    .find(|p| p.is_file())
+}
+
+struct Truth {
+    labels: Labels,
+    sizes: Option<SizeThresholds>,
+    width: u16,
+}
+
+impl Truth {
+    fn class_at(&self, t_us: i64) -> Option<usize> {
+        let label = self.labels.at(t_us)?;
+        let target = label
+            .target
+            .as_ref()
+            .map(|t| (f64::from(t.x), f64::from(t.width)));
+        let sizes = self.sizes?;
+        Some(truth::class_of(target, self.width, sizes))
+    }
+}
+
+fn blank_input() -> Box<CnnInput> {
+    Box::new(CnnInput {
+        stamp: Stamp::default(),
+        first_t_us: 0,
+        last_t_us: 0,
+        event_count: 0,
+        filtered_events: 0,
+        side: 0,
+        origin: 0,
+        reserved: [0; 5],
+        values: [0.0; CNN_MAX_SIDE * CNN_MAX_SIDE],
+    })
+}
+
+/// Runs `predator frames`.
+pub fn run(opts: &FramesOptions) -> anyhow::Result<()> {
+    let params = params(opts)?;
+    let file = std::fs::File::open(&opts.recording)
+        .with_context(|| format!("cannot open {}", opts.recording.display()))?;
+    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut reader = Aedat2Reader::new(BufReader::with_capacity(1 << 20, file))
+        .with_context(|| format!("{}", opts.recording.display()))?;
+    let (width, height) = (reader.header().width, reader.header().height);
+    let mut acc = Accumulator::new(&params, width, height)?;
+
+    let label_file = opts
+        .labels
+        .clone()
+        .or_else(|| labels_beside(&opts.recording));
+    let truth = match &label_file {
+        Some(path) => {
+            let f = std::fs::File::open(path)
+                .with_context(|| format!("cannot open {}", path.display()))?;
+            let labels =
+                parse_labels(BufReader::new(f)).with_context(|| format!("{}", path.display()))?;
+            let sizes = SizeThresholds::from_widths(
+                labels
+                    .labels()
+                    .iter()
+                    .filter_map(|l| l.target.as_ref().map(|t| f64::from(t.width))),
+            );
+            Some(Truth {
+                labels,
+                sizes,
+                width,
+            })
+        }
+        None => None,
+    };
+
+    if let Some(dir) = &opts.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let side = usize::from(params.side);
+    let mut grid = Grid::new(side, 3, 10);
+    let mut out = std::io::stdout().lock();
+    let progress = !opts.json && std::io::stderr().is_terminal();
+    let mut last_progress = Instant::now();
+    let count = std::cell::Cell::new(0u64);
+    let (mut dvs, mut aps) = (0u64, 0u64);
+    let mut input = blank_input();
+    let mut packet = Packet::default();
+
+    let mut emit = |input: &CnnInput| -> anyhow::Result<bool> {
+        let values = input.image().context("an input with an invalid side")?;
+        let origin = if input.origin == INPUT_ORIGIN_APS {
+            "aps"
+        } else {
+            "dvs"
+        };
+        if let Some(dir) = &opts.out {
+            let png = dir.join(format!("{:06}-{origin}.png", count.get()));
+            images::write_input(&png, side, values)?;
+        }
+        if grid.len() < GRID_TILES {
+            grid.push(values);
+        }
+        if opts.json {
+            let class = truth.as_ref().and_then(|t| t.class_at(input.last_t_us));
+            let rows: Vec<_> = values.chunks(side).map(|r| json!(r)).collect();
+            let line = json!({
+                "index": count.get(),
+                "origin": origin,
+                "first_t_us": input.first_t_us,
+                "last_t_us": input.last_t_us,
+                "event_count": input.event_count,
+                "filtered_events": input.filtered_events,
+                "class": class,
+                "class_name": class.map(|c| CNN_OUTPUT_NAMES[c]),
+                "values": rows,
+            });
+            if writeln!(out, "{line}").is_err() {
+                return Ok(false); // stdout closed (`| head`): done
+            }
+        }
+        count.set(count.get() + 1);
+        Ok(opts.max.is_none_or(|m| count.get() < m))
+    };
+
+    'read: while reader.next_packet(PACKET_EVENTS, &mut packet)? {
+        let mut failure = None;
+        let mut more = true;
+        acc.push_events(&packet.events, |frame| {
+            if failure.is_some() || !more {
+                return;
+            }
+            frame.write_to(&mut input);
+            dvs += 1;
+            match emit(&input) {
+                Ok(m) => more = m,
+                Err(e) => failure = Some(e),
+            }
+        });
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        if !more {
+            break 'read;
+        }
+        for frame in &packet.frames {
+            if !acc.aps_wanted() {
+                continue;
+            }
+            acc.push_aps(frame, &mut input)?;
+            aps += 1;
+            if !emit(&input)? {
+                break 'read;
+            }
+        }
+        if progress && last_progress.elapsed().as_millis() > 200 {
+            let pct = 100.0 * reader.stats().bytes_read as f64 / size.max(1) as f64;
+            eprint!("\rframes: {pct:5.1}%  {} inputs", count.get());
+            last_progress = Instant::now();
+        }
+    }
+    if progress {
+        eprintln!("\rframes: 100.0%  {} inputs", count.get());
+    }
+    if let Some(dir) = &opts.out {
+        if !grid.is_empty() {
+            grid.write(&dir.join("grid.png"))?;
+        }
+    }
+    let stats = reader.stats();
+    eprintln!(
+        "{}: {} CNN inputs ({dvs} DVS, {aps} APS) from {} events and {} frames; {} events filtered, {} skipped words{}",
+        opts.recording.display(),
+        count.get(),
+        stats.dvs_events,
+        stats.frames,
+        acc.events_filtered(),
+        stats.skipped.total(),
+        match &label_file {
+            Some(p) => format!("; labels from {}", p.display()),
+            None => String::new(),
+        }
+    );
+    Ok(())
+}

@@ -1,0 +1,248 @@
+//! `predator recording`: look inside a recording, or make one from the synthetic scene.
+
+use std::io::{BufReader, BufWriter, IsTerminal};
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Context;
+use predator_messages::DvsEvent;
+use predator_sensor::aedat2::{Aedat2Reader, Aedat2Writer, Packet};
+use predator_sensor::labels::{write_labels, Label, Target};
+use predator_sensor::{SyntheticParams, SyntheticSource};
+use serde::Serialize;
+
+/// Width of one bin of the event-rate profile, in µs of recording time.
+const RATE_BIN_US: i64 = 100_000;
+
+/// What `predator recording info` reports.
+#[derive(Debug, Serialize)]
+pub struct Info {
+    /// The file.
+    pub path: String,
+    /// Its format.
+    pub format: &'static str,
+    /// The chip named in the header.
+    pub chip: String,
+    /// Sensor width in pixels.
+    pub width: u16,
+    /// Sensor height in pixels.
+    pub height: u16,
+    /// First to last DVS event, in seconds.
+    pub duration_s: f64,
+    /// Time of the first event, µs.
+    pub first_t_us: Option<i64>,
+    /// Time of the last event, µs.
+    pub last_t_us: Option<i64>,
+    /// DVS events.
+    pub events: u64,
+    /// ON events.
+    pub on_events: u64,
+    /// Complete APS frames.
+    pub frames: u64,
+    /// IMU samples.
+    pub imu_samples: u64,
+    /// External-input (special) events.
+    pub special_events: u64,
+    /// Invalid words skipped, in total.
+    pub skipped_words: u64,
+    /// 32-bit timestamp wraps unwrapped.
+    pub timestamp_wraps: u64,
+    /// Timestamps that went backwards (not a wrap).
+    pub backwards_timestamps: u64,
+    /// Event rate per 100 ms bin of recording time, in events per second.
+    pub rate_hz: Vec<f64>,
+}
+
+/// Reads the whole recording at `path` (streaming, constant memory).
+pub fn info(path: &Path) -> anyhow::Result<Info> {
+    let file =
+        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut reader = Aedat2Reader::new(BufReader::with_capacity(1 << 20, file))
+        .with_context(|| format!("{}", path.display()))?;
+    let progress = std::io::stderr().is_terminal() && size > 50_000_000;
+    let mut last_progress = Instant::now();
+    let mut packet = Packet::default();
+    let (mut first, mut last, mut on) = (None::<i64>, None::<i64>, 0u64);
+    let mut bins: Vec<u64> = Vec::new();
+    while reader
+        .next_packet(1 << 16, &mut packet)
+        .with_context(|| format!("{}", path.display()))?
+    {
+        for e in &packet.events {
+            let t0 = *first.get_or_insert(e.t_us);
+            last = Some(e.t_us);
+            on += u64::from(e.is_on());
+            let bin = ((e.t_us - t0).max(0) / RATE_BIN_US) as usize;
+            if bin >= bins.len() {
+                // Bounded by the recording's duration, 10 bins a second.
+                bins.resize(bin + 1, 0);
+            }
+            bins[bin] += 1;
+        }
+        if progress && last_progress.elapsed().as_millis() > 200 {
+            let pct = 100.0 * reader.stats().bytes_read as f64 / size.max(1) as f64;
+            eprint!("\rreading: {pct:5.1}%");
+            last_progress = Instant::now();
+        }
+    }
+    if progress {
+        eprintln!("\rreading: 100.0%");
+    }
+    let h = reader.header();
+    let s = reader.stats();
+    Ok(Info {
+        path: path.display().to_string(),
+        format: "AEDAT 2.0 (jAER)",
+        chip: h.chip_name.clone(),
+        width: h.width,
+        height: h.height,
+        duration_s: match (first, last) {
+            (Some(a), Some(b)) => (b - a) as f64 / 1e6,
+            _ => 0.0,
+        },
+        first_t_us: first,
+        last_t_us: last,
+        events: s.dvs_events,
+        on_events: on,
+        frames: s.frames,
+        imu_samples: s.imu_samples,
+        special_events: s.special_events,
+        skipped_words: s.skipped.total(),
+        timestamp_wraps: s.timestamp_wraps,
+        backwards_timestamps: s.backwards_timestamps,
+        rate_hz: bins
+            .iter()
+            .map(|n| *n as f64 * 1e6 / RATE_BIN_US as f64)
+            .collect(),
+    })
+}
+
+/// A line of block characters showing `values` relative to their maximum.
+pub fn sparkline(values: &[f64], width: usize) -> String {
+    const BARS: [char; 8] = ['▁', '▂', '▃', '▄', '▅', '▆', '▇', '█'];
+    if values.is_empty() {
+        return String::new();
+    }
+    let per = values.len().div_ceil(width.max(1));
+    let cells: Vec<f64> = values
+        .chunks(per)
+        .map(|c| c.iter().sum::<f64>() / c.len() as f64)
+        .collect();
+    let max = cells.iter().copied().fold(0.0, f64::max);
+    cells
+        .iter()
+        .map(|v| {
+            let k = if max > 0.0 {
+                (v / max * 7.0).round() as usize
+            } else {
+                0
+            };
+            BARS[k.min(7)]
+        })
+        .collect()
+}
+
+/// `predator recording info FILE [--json]`.
+pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
+    let i = info(path)?;
+    if json {
+        println!("{}", serde_json::to_string(&i)?);
+        return Ok(());
+    }
+    let peak = i.rate_hz.iter().copied().fold(0.0, f64::max);
+    println!("{}", i.path);
+    println!("  format      {}", i.format);
+    println!("  chip        {} ({}x{})", i.chip, i.width, i.height);
+    println!("  duration    {:.3} s", i.duration_s);
+    println!(
+        "  events      {} ({} ON, {} OFF)",
+        i.events,
+        i.on_events,
+        i.events - i.on_events
+    );
+    println!("  APS frames  {}", i.frames);
+    println!("  IMU samples {}", i.imu_samples);
+    println!("  special     {}", i.special_events);
+    println!(
+        "  skipped     {} words; {} timestamp wraps, {} backwards timestamps",
+        i.skipped_words, i.timestamp_wraps, i.backwards_timestamps
+    );
+    println!(
+        "  event rate  peak {:.0} ev/s, mean {:.0} ev/s (per 100 ms):",
+        peak,
+        if i.duration_s > 0.0 {
+            i.events as f64 / i.duration_s
+        } else {
+            0.0
+        }
+    );
+    println!("  {}", sparkline(&i.rate_hz, 72));
+    Ok(())
+}
+
+/// `predator recording synth OUT`: the synthetic scene as an AEDAT 2.0 recording, with its
+/// ground truth as a TargetLabeler file beside it (`<stem>-targets.txt`), as PRED18 ships data.
+pub fn synth(out: &Path, seconds: f64, seed: u64) -> anyhow::Result<()> {
+    let params = SyntheticParams {
+        seed,
+        duration_s: seconds,
+        ..SyntheticParams::default()
+    };
+    let mut source = SyntheticSource::new(params)?;
+    let file =
+        std::fs::File::create(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut writer = Aedat2Writer::new(BufWriter::new(file))?;
+    let mut batch: Vec<DvsEvent> = Vec::new();
+    let mut labels = Vec::new();
+    let mut next_label_us = 0;
+    let mut events = 0u64;
+    while let Some(info) = source.next_batch(&mut batch) {
+        writer.write_events(&batch)?;
+        events += batch.len() as u64;
+        // A label every 10 ms of recording time, as a person with jAER's TargetLabeler would.
+        while next_label_us <= info.last_t_us {
+            let b = source.target_at(next_label_us);
+            labels.push(Label {
+                frame: labels.len() as i64,
+                t_us: next_label_us,
+                target: Some(Target {
+                    x: b.x.round() as i32,
+                    y: b.y.round() as i32,
+                    type_id: 0,
+                    width: b.width.round() as i32,
+                    height: b.height.round() as i32,
+                }),
+            });
+            next_label_us += 10_000;
+        }
+    }
+    writer.finish()?;
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let label_path = out.with_file_name(format!("{stem}-targets.txt"));
+    let f = std::fs::File::create(&label_path)
+        .with_context(|| format!("cannot create {}", label_path.display()))?;
+    write_labels(f, &labels)?;
+    eprintln!(
+        "wrote {} ({events} events, {seconds} s) and {} ({} labels)",
+        out.display(),
+        label_path.display(),
+        labels.len()
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sparkline_scales_to_the_maximum() {
+        assert_eq!(sparkline(&[0.0, 1.0, 2.0], 3), "▁▅█");
+        assert_eq!(sparkline(&[], 3), "");
+        assert_eq!(sparkline(&[1.0; 10], 5).chars().count(), 5);
+    }
+}

@@ -1,0 +1,136 @@
+//! Replay of a recording as the sensor stage: parameters and their checks. The pacing is in
+//! [`crate::pacing`], the decoding in [`crate::aedat2`]; `node.rs` puts them together.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// Parameters of `source = "aedat"`: replay an AEDAT 2.0 recording (jAER, as PRED18 ships).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplayParams {
+    /// The recording; relative paths are taken from the launch config's folder. Required.
+    pub path: PathBuf,
+    /// Playback speed: 1 = real time, 2 = twice as fast. Default 1.0.
+    pub speed: f64,
+    /// Recording time to skip at the start, in seconds. Default 0.
+    pub start_offset_s: f64,
+    /// Start again at the end (with `start_offset_s`), instead of ending the stream. Default
+    /// false.
+    pub loop_playback: bool,
+    /// Most events in one published batch. Default 8192 (the message's limit).
+    pub max_events_per_batch: usize,
+    /// Longest time span of one batch, in ms of recording time. Default 1.0.
+    pub max_batch_span_ms: f64,
+}
+
+impl Default for ReplayParams {
+    fn default() -> Self {
+        Self {
+            path: PathBuf::new(),
+            speed: 1.0,
+            start_offset_s: 0.0,
+            loop_playback: false,
+            max_events_per_batch: predator_messages::MAX_EVENTS_PER_BATCH,
+            max_batch_span_ms: 1.0,
+        }
+    }
+}
+
+/// A replay parameter out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReplayError {
+    /// No `path`.
+    #[error("replay: `path` is required (the recording to replay)")]
+    NoPath,
+    /// The file is not there.
+    #[error("replay: recording {path} does not exist")]
+    Missing {
+        /// The resolved path.
+        path: PathBuf,
+    },
+    /// A number out of its range.
+    #[error("replay: `{param}` = {value} is outside {min}..={max}")]
+    OutOfRange {
+        /// The parameter.
+        param: &'static str,
+        /// Its value.
+        value: f64,
+        /// Smallest accepted.
+        min: f64,
+        /// Largest accepted.
+        max: f64,
+    },
+}
+
+impl ReplayError {
+    /// The parameter at fault, as spelled in a config.
+    pub fn parameter(&self) -> &'static str {
+        match self {
+            Self::NoPath | Self::Missing { .. } => "path",
+            Self::OutOfRange { param, .. } => param,
+        }
+    }
+}
+
+fn range(param: &'static str, value: f64, min: f64, max: f64) -> Result<(), ReplayError> {
+    if (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(ReplayError::OutOfRange {
+            param,
+            value,
+            min,
+            max,
+        })
+    }
+}
+
+impl ReplayParams {
+    /// Checks the numbers and that the recording exists, resolving a relative `path` against
+    /// `base` (the launch config's folder); the resolved path replaces it.
+    pub fn resolve(&mut self, base: &Path) -> Result<(), ReplayError> {
+        if self.path.as_os_str().is_empty() {
+            return Err(ReplayError::NoPath);
+        }
+        range("speed", self.speed, 0.001, 1000.0)?;
+        range("start_offset_s", self.start_offset_s, 0.0, 1e9)?;
+        range(
+            "max_events_per_batch",
+            self.max_events_per_batch as f64,
+            1.0,
+            predator_messages::MAX_EVENTS_PER_BATCH as f64,
+        )?;
+        range("max_batch_span_ms", self.max_batch_span_ms, 0.001, 1000.0)?;
+        let path = base.join(&self.path);
+        if !path.is_file() {
+            return Err(ReplayError::Missing { path });
+        }
+        self.path = std::fs::canonicalize(&path).unwrap_or(path);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_replay_needs_an_existing_recording_and_sane_numbers() {
+        let dir = std::env::temp_dir().join(format!("predator-replay-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("r.aedat"), b"#!AER-DAT2.0\r\n").unwrap();
+        let mut p = ReplayParams::default();
+        assert_eq!(p.resolve(&dir), Err(ReplayError::NoPath));
+        p.path = "nope.aedat".into();
+        assert!(matches!(p.resolve(&dir), Err(ReplayError::Missing { .. })));
+        p.path = "r.aedat".into();
+        p.speed = 0.0;
+        assert_eq!(p.resolve(&dir).unwrap_err().parameter(), "speed");
+        p.speed = 2.0;
+        p.resolve(&dir).unwrap();
+        assert!(p.path.is_absolute());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

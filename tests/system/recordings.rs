@@ -1,0 +1,192 @@
+//! Recordings: made, inspected, turned into CNN inputs offline, and replayed through the live
+//! stages with the same result.
+
+use std::collections::HashMap;
+
+use crate::harness::*;
+
+fn synth(s: &Scratch, seconds: &str) -> std::path::PathBuf {
+    let path = s.dir.join("scene.aedat");
+    let out = run(&[
+        "recording",
+        "synth",
+        path.to_str().unwrap(),
+        "--seconds",
+        seconds,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    path
+}
+
+fn replay_config(path: &std::path::Path) -> String {
+    format!(
+        r#"
+name = "unused"
+[nodes.sensor]
+stage = "sensor"
+restart = {{ policy = "on-failure", max = 3, window_s = 60, backoff_ms = 100 }}
+[nodes.sensor.params]
+source = "aedat"
+path = "{}"
+
+[nodes.accumulator]
+stage = "accumulator"
+"#,
+        path.display()
+    )
+}
+
+#[test]
+fn recording_info_counts_what_the_synthetic_recording_holds() {
+    let s = Scratch::new("info");
+    let path = synth(&s, "2");
+    let out = run(&["recording", "info", path.to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["events"], 600_000, "{info}");
+    assert_eq!(
+        (info["width"].as_u64(), info["height"].as_u64()),
+        (Some(240), Some(180))
+    );
+    assert!(
+        (info["duration_s"].as_f64().unwrap() - 2.0).abs() < 0.01,
+        "{info}"
+    );
+    assert_eq!(info["rate_hz"].as_array().unwrap().len(), 20);
+    assert_eq!(info["skipped_words"], 0);
+}
+
+#[test]
+fn the_live_stage_makes_the_same_cnn_inputs_as_predator_frames() {
+    let s = Scratch::new("e2e");
+    let path = synth(&s, "3");
+    // Offline, with the same code and default parameters.
+    let out = run(&["frames", path.to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let offline: HashMap<i64, serde_json::Value> = json_lines(&out.stdout)
+        .into_iter()
+        .map(|l| (l["first_t_us"].as_i64().unwrap(), l))
+        .collect();
+    assert!(offline.len() > 100, "{} offline inputs", offline.len());
+    assert!(
+        offline.values().all(|l| l["class"].is_u64()),
+        "labels beside the recording give classes"
+    );
+
+    // Live: the recording replayed in real time through sensor -> accumulator.
+    let cfg = s.write("replay.toml", &replay_config(&path));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["sensor", "accumulator"]);
+    let live = probe(&s.name, "cnn/input", 30);
+    for input in &live {
+        let first = input["first_t_us"].as_i64().unwrap();
+        let twin = offline
+            .get(&first)
+            .unwrap_or_else(|| panic!("no offline input starting at {first} µs"));
+        for key in ["last_t_us", "event_count", "filtered_events", "values"] {
+            assert_eq!(
+                input[key], twin[key],
+                "{key} differs for the input starting at {first} µs"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_replay_ends_its_stream_and_the_sensor_exits_cleanly() {
+    let s = Scratch::new("eos");
+    let path = synth(&s, "0.5");
+    let cfg = s.write("replay.toml", &replay_config(&path));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["accumulator"]);
+    let st = wait_for("the sensor to finish the recording", || {
+        status(&s.name).filter(|st| node(st, "sensor").unwrap()["state"] == "exited")
+    });
+    let sensor = node(&st, "sensor").unwrap();
+    assert_eq!(
+        sensor["restarts"], 0,
+        "a finished replay is not a crash: {sensor}"
+    );
+    assert!(sensor["samples_out"].as_u64().unwrap() > 100, "{sensor}");
+    assert_eq!(node(&st, "accumulator").unwrap()["state"], "running");
+}
+
+#[test]
+fn a_corrupt_recording_is_refused_with_its_place_and_the_others_keep_running() {
+    let s = Scratch::new("bad");
+    let path = synth(&s, "0.5");
+    // Cut the body in the middle of an 8-byte record.
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
+    let out = run(&["recording", "info", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("scene.aedat") && err.contains(&(bytes.len() - 8).to_string()),
+        "{err}"
+    );
+
+    let cfg = s.write("replay.toml", &replay_config(&path));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    let st = wait_for("the sensor to be given up", || {
+        status(&s.name).filter(|st| node(st, "sensor").unwrap()["state"] == "failed")
+    });
+    assert_eq!(node(&st, "accumulator").unwrap()["state"], "running");
+
+    // A missing recording is a config error: file, line and key.
+    let missing = s.write("missing.toml", &replay_config(&s.dir.join("nope.aedat")));
+    let out = run(&["check", missing.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("missing.toml:") && err.contains("nodes.sensor.params.path"),
+        "{err}"
+    );
+    drop(l.wait_running(&["accumulator"]));
+}
+
+#[test]
+fn the_shipped_replay_config_checks_once_its_recording_exists() {
+    let s = Scratch::new("cfgr");
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config");
+    let config_dir = s.dir.join("config");
+    std::fs::create_dir_all(&config_dir).unwrap();
+    for f in ["replay.toml", "iceoryx2.toml", "sim.toml"] {
+        std::fs::copy(shipped.join(f), config_dir.join(f)).unwrap();
+    }
+    let replay = config_dir.join("replay.toml");
+    let out = run(&["check", replay.to_str().unwrap()]);
+    assert!(!out.status.success(), "a missing recording must not check");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nodes.sensor.params.path"));
+    std::fs::create_dir_all(s.dir.join("recordings")).unwrap();
+    let rec = s.dir.join("recordings/scene.aedat");
+    assert!(run(&[
+        "recording",
+        "synth",
+        rec.to_str().unwrap(),
+        "--seconds",
+        "0.2"
+    ])
+    .status
+    .success());
+    for f in ["replay.toml", "sim.toml"] {
+        let out = run(&["check", config_dir.join(f).to_str().unwrap()]);
+        assert!(
+            out.status.success(),
+            "{f}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
