@@ -32,6 +32,8 @@ restart = {{ policy = "on-failure", max = 3, window_s = 60, backoff_ms = 100 }}
 [nodes.sensor.params]
 source = "aedat"
 path = "{}"
+# 50 batches a second: a reader's 32-sample buffer covers 640 ms of its scheduling delays.
+max_batch_span_ms = 20.0
 
 [nodes.accumulator]
 stage = "accumulator"
@@ -90,6 +92,12 @@ fn the_live_stage_makes_the_same_cnn_inputs_as_predator_frames() {
     let mut l = Launch::start(&cfg, &s.name, &[]);
     l.wait_running(&["sensor", "accumulator"]);
     let live = probe(&s.name, "cnn/input", 30);
+    let st = status(&s.name).unwrap();
+    assert_eq!(
+        node(&st, "accumulator").unwrap()["dropped"],
+        0,
+        "the accumulator lost batches"
+    );
     for input in &live {
         let first = input["first_t_us"].as_i64().unwrap();
         let twin = offline
@@ -119,7 +127,10 @@ fn a_replay_ends_its_stream_and_the_sensor_exits_cleanly() {
         sensor["restarts"], 0,
         "a finished replay is not a crash: {sensor}"
     );
-    assert!(sensor["samples_out"].as_u64().unwrap() > 100, "{sensor}");
+    assert!(
+        sensor["samples_out"].as_u64().unwrap() >= 25,
+        "0.5 s in 20 ms batches: {sensor}"
+    );
     assert_eq!(node(&st, "accumulator").unwrap()["state"], "running");
 }
 

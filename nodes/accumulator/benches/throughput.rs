@@ -227,9 +227,20 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
 }
 
 /// Per frame: from the start of the `push_events` call that completed it (a 1 ms sensor batch)
-/// to the CNN input written, the work the stage adds before publishing. Sorted.
+/// to the CNN input published into iceoryx2 shared memory (loan, fill in place, send, notify),
+/// as the live stage does it, with a reader attached. Sorted.
 fn latencies(stream: &Stream, params: &AccumulatorParams) -> Vec<Duration> {
-    let mut input = new_input();
+    use iceoryx2::prelude::ipc;
+    let instance =
+        predator_runtime::Instance::new(&format!("accbench{}", std::process::id()), None)
+            .expect("bench instance");
+    let node = predator_runtime::StageNode::<ipc::Service>::new(instance, "accumulator")
+        .expect("bench node");
+    let output = node.output::<CnnInput>("bench/cnn").expect("bench output");
+    let reader = node
+        .input::<CnnInput>("bench/cnn", None)
+        .expect("bench reader");
+    let origin = predator_messages::Stamp::default();
     let mut samples = Vec::with_capacity(LATENCY_PASSES * stream.events.len() / 5000 + 16);
     for _ in 0..LATENCY_PASSES {
         let mut acc = Accumulator::new(params, stream.width, stream.height)
@@ -238,12 +249,19 @@ fn latencies(stream: &Stream, params: &AccumulatorParams) -> Vec<Duration> {
             let events = &stream.events[batch.clone()];
             let start = Instant::now();
             acc.push_events(black_box(events), |frame| {
-                frame.write_to(&mut input);
+                output
+                    .publish(&origin, |out| frame.write_to(out))
+                    .expect("publish");
                 samples.push(start.elapsed());
             });
+            // The reader keeps up, as the inferencer would.
+            reader
+                .drain(64, |m| {
+                    black_box(m.event_count);
+                })
+                .expect("drain");
         }
     }
-    black_box(&input);
     samples.sort();
     samples
 }
@@ -391,7 +409,7 @@ fn main() {
     );
     println!();
     println!(
-        "latency, start of the push_events call (1 ms batch) -> CnnInput written, {} frames over \
+        "latency, start of the push_events call (1 ms batch) -> CNN input published (iceoryx2), {} frames over \
          {LATENCY_PASSES} passes: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
         lat.len(),
         us(p50),

@@ -121,6 +121,11 @@ impl<S: Service, T: Payload> Output<S, T> {
 /// Publishes DVS event batches.
 pub struct EventOutput<S: Service> {
     pub(crate) service: String,
+    pub(crate) factory: iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+        S,
+        [DvsEvent],
+        EventBatchHeader,
+    >,
     pub(crate) publisher: Publisher<S, [DvsEvent], EventBatchHeader>,
     pub(crate) notifier: Notifier<S>,
     pub(crate) seq: Cell<u64>,
@@ -128,6 +133,12 @@ pub struct EventOutput<S: Service> {
 }
 
 impl<S: Service> EventOutput<S> {
+    /// Readers connected now (stages and probes).
+    pub fn readers(&self) -> usize {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        self.factory.dynamic_config().number_of_subscribers()
+    }
+
     /// The allocation every event publisher uses: room for the largest batch from the start, so a
     /// reader never has to follow a growing segment.
     pub(crate) const ALLOCATION: AllocationStrategy = AllocationStrategy::Static;

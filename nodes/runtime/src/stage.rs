@@ -231,6 +231,7 @@ impl<S: Service> StageNode<S> {
         Ok(EventOutput {
             notifier: self.notifier(&full)?,
             service: full,
+            factory: service,
             publisher,
             seq: Cell::new(0),
             counters: self.counters.clone(),

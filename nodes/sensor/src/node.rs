@@ -206,12 +206,32 @@ fn run_replay(
     let mut pacer = Pacer::new(p.speed);
     let mut last_t_us = 0;
     let mut skipped_reported = 0u64;
+    let waiting_since = Instant::now();
+    let mut waiting = p.wait_for_readers > 0;
 
     node.run(&[], Some(REPLAY_TICK), |wake| {
         if wake != Wake::Tick {
             return Ok(Flow::Continue);
         }
         let now = Instant::now();
+        if waiting {
+            if events_out.readers() >= p.wait_for_readers {
+                tracing::info!(
+                    readers = events_out.readers(),
+                    "readers connected: replay starts"
+                );
+                waiting = false;
+            } else if now.duration_since(waiting_since).as_secs_f64() >= p.wait_timeout_s {
+                tracing::warn!(
+                    readers = events_out.readers(),
+                    wanted = p.wait_for_readers,
+                    "starting the replay without all readers"
+                );
+                waiting = false;
+            } else {
+                return Ok(Flow::Continue);
+            }
+        }
         for _ in 0..MAX_BATCHES_PER_WAKE {
             if !replay.fill(p)? {
                 if p.loop_playback {

@@ -22,6 +22,12 @@ pub struct ReplayParams {
     pub max_events_per_batch: usize,
     /// Longest time span of one batch, in ms of recording time. Default 1.0.
     pub max_batch_span_ms: f64,
+    /// Hold the replay until this many readers (stages, probes) are connected to the event
+    /// output, so a replay is reproducible: the stages see it from its first event. 0 = start
+    /// at once. Default 1.
+    pub wait_for_readers: usize,
+    /// Start anyway after this many seconds of waiting for readers. Default 10.
+    pub wait_timeout_s: f64,
 }
 
 impl Default for ReplayParams {
@@ -33,6 +39,8 @@ impl Default for ReplayParams {
             loop_playback: false,
             max_events_per_batch: predator_messages::MAX_EVENTS_PER_BATCH,
             max_batch_span_ms: 1.0,
+            wait_for_readers: 1,
+            wait_timeout_s: 10.0,
         }
     }
 }
@@ -103,6 +111,8 @@ impl ReplayParams {
             predator_messages::MAX_EVENTS_PER_BATCH as f64,
         )?;
         range("max_batch_span_ms", self.max_batch_span_ms, 0.001, 1000.0)?;
+        range("wait_for_readers", self.wait_for_readers as f64, 0.0, 8.0)?;
+        range("wait_timeout_s", self.wait_timeout_s, 0.0, 3600.0)?;
         let path = base.join(&self.path);
         if !path.is_file() {
             return Err(ReplayError::Missing { path });
