@@ -199,6 +199,32 @@ impl Describe for NodeStats {
     }
 }
 
+impl Describe for predator_messages::GroundTruth {
+    fn stamp(&self) -> Stamp {
+        self.stamp
+    }
+    fn summary(&self) -> String {
+        if self.has_target == 1 {
+            format!(
+                "target at ({:.0}, {:.0}) {:.0}x{:.0} px, label {}",
+                self.x_px, self.y_px, self.width_px, self.height_px, self.label_frame
+            )
+        } else {
+            format!("no target, label {}", self.label_frame)
+        }
+    }
+    fn fields(&self, out: &mut Map<String, Value>) {
+        out.insert("label_frame".into(), json!(self.label_frame));
+        out.insert("has_target".into(), json!(self.has_target == 1));
+        out.insert("type_id".into(), json!(self.type_id));
+        out.insert("x_px".into(), json!(self.x_px));
+        out.insert("y_px".into(), json!(self.y_px));
+        out.insert("width_px".into(), json!(self.width_px));
+        out.insert("height_px".into(), json!(self.height_px));
+        out.insert("valid_for_us".into(), json!(self.valid_for_us));
+    }
+}
+
 /// A DVS event batch as the probe sees it.
 pub struct EventBatchView<'a> {
     /// The batch header.

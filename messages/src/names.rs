@@ -7,6 +7,8 @@ pub mod topic {
     pub const DVS_EVENTS: &str = "dvs/events";
     /// APS frames ([`crate::ApsFrame`]), from the sensor.
     pub const APS_FRAMES: &str = "aps/frames";
+    /// Ground truth ([`crate::GroundTruth`]), from the sensor (labelled recordings, simulator).
+    pub const GROUND_TRUTH: &str = "truth/labels";
     /// CNN inputs ([`crate::CnnInput`]), from the accumulator.
     pub const CNN_INPUT: &str = "cnn/input";
     /// CNN outputs ([`crate::CnnOutput`]), from the inferencer.

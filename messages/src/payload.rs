@@ -79,6 +79,34 @@ impl DvsEvent {
     }
 }
 
+/// Where the prey really is, from a recording's TargetLabeler file or the simulator: published
+/// by the sensor beside the events, time-aligned with them, for evaluation and training tools.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("predator::v1::GroundTruth")]
+#[repr(C)]
+pub struct GroundTruth {
+    /// Sequence and origin; `origin_t_us` is the label's time.
+    pub stamp: Stamp,
+    /// The label's `frameNumber` (or a running count for the simulator).
+    pub label_frame: i64,
+    /// 1 when a target is labelled, 0 for "no target".
+    pub has_target: u8,
+    /// Zero.
+    pub reserved: [u8; 3],
+    /// The label's `targetTypeID`.
+    pub type_id: i32,
+    /// Target centre column in jAER pixels (origin lower-left).
+    pub x_px: f32,
+    /// Target centre row in jAER pixels (0 at the bottom).
+    pub y_px: f32,
+    /// Target box width in pixels.
+    pub width_px: f32,
+    /// Target box height in pixels.
+    pub height_px: f32,
+    /// How long the label stays valid after its time, in µs.
+    pub valid_for_us: i64,
+}
+
 /// Flag in [`EventBatchHeader::flags`]: the source has no more data (end of a recording).
 pub const BATCH_END_OF_STREAM: u32 = 1;
 

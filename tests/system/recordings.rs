@@ -201,3 +201,31 @@ fn the_shipped_replay_config_checks_once_its_recording_exists() {
         );
     }
 }
+
+#[test]
+fn a_labelled_recording_publishes_its_ground_truth_beside_the_events() {
+    let s = Scratch::new("truth");
+    let path = synth(&s, "3");
+    let labels = std::fs::read_to_string(s.dir.join("scene-targets.txt")).unwrap();
+    let lines: std::collections::HashMap<i64, Vec<f64>> = labels
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let cols: Vec<f64> = l.split_whitespace().map(|c| c.parse().unwrap()).collect();
+            (cols[1] as i64, cols)
+        })
+        .collect();
+    let cfg = s.write("replay.toml", &replay_config(&path));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["sensor", "accumulator"]);
+    let truth = probe(&s.name, "truth/labels", 20);
+    for t in &truth {
+        let cols = &lines[&t["origin_t_us"].as_i64().unwrap()];
+        assert_eq!(t["has_target"], true);
+        assert_eq!(t["label_frame"].as_f64().unwrap(), cols[0]);
+        assert_eq!(t["x_px"].as_f64().unwrap(), cols[2]);
+        assert_eq!(t["y_px"].as_f64().unwrap(), cols[3]);
+        assert_eq!(t["width_px"].as_f64().unwrap(), cols[5]);
+        assert_eq!(t["valid_for_us"], 50_000);
+    }
+}

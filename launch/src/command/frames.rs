@@ -2,7 +2,7 @@
 //! same default parameters as the live stage, writing the CNN inputs as pictures or JSON lines.
 
 use std::io::{BufReader, IsTerminal, Write};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
@@ -57,20 +57,6 @@ fn params(opts: &FramesOptions) -> anyhow::Result<AccumulatorParams> {
     Ok(serde_json::from_str(&node.params_json)?)
 }
 
-/// The TargetLabeler file PRED18 ships beside `recording`: `<stem>-targets.txt` (or
-/// `<stem>-targets-resized-targets.txt`).
-pub fn labels_beside(recording: &Path) -> Option<PathBuf> {
-    let stem = recording.file_stem()?.to_string_lossy().into_owned();
-    let dir = recording.parent().unwrap_or(Path::new("."));
-    [
-        format!("{stem}-targets.txt"),
-        format!("{stem}-targets-resized-targets.txt"),
-    ]
-    .into_iter()
-    .map(|name| dir.join(name))
-    .find(|p| p.is_file())
-}
-
 struct Truth {
     labels: Labels,
     sizes: Option<SizeThresholds>,
@@ -117,7 +103,7 @@ pub fn run(opts: &FramesOptions) -> anyhow::Result<()> {
     let label_file = opts
         .labels
         .clone()
-        .or_else(|| labels_beside(&opts.recording));
+        .or_else(|| predator_sensor::labels::beside(&opts.recording));
     let truth = match &label_file {
         Some(path) => {
             let f = std::fs::File::open(path)

@@ -15,7 +15,7 @@ use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use iceoryx2::service::Service as _;
 use predator_messages::{
     topic_of, ApsFrame, CnnInput, CnnOutput, ControllerState, DvsEvent, EventBatchHeader,
-    NodeStats, PreyPosition,
+    GroundTruth, NodeStats, PreyPosition,
 };
 use predator_runtime::{clock, Instance, Payload};
 
@@ -186,6 +186,7 @@ fn counter_for(node: &Node<ipc::Service>, name: &ServiceName, type_name: &str) -
         "predator::v1::PreyPosition" => fixed::<PreyPosition>(node, name),
         "predator::v1::ControllerState" => fixed::<ControllerState>(node, name),
         "predator::v1::NodeStats" => fixed::<NodeStats>(node, name),
+        "predator::v1::GroundTruth" => fixed::<GroundTruth>(node, name),
         _ => None,
     }
 }
@@ -235,6 +236,7 @@ pub fn echo(instance: &Instance, opts: &EchoOptions) -> anyhow::Result<()> {
             echo_fixed::<ControllerState>(&node, &name, opts, &mut printer)
         }
         "predator::v1::NodeStats" => echo_fixed::<NodeStats>(&node, &name, opts, &mut printer),
+        "predator::v1::GroundTruth" => echo_fixed::<GroundTruth>(&node, &name, opts, &mut printer),
         other => bail!("the probe does not know the type `{other}` of `{topic}`"),
     }
 }

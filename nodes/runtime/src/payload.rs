@@ -1,7 +1,7 @@
 //! Which message types the ports carry, and how to reach their stamp.
 
 use predator_messages::{
-    ApsFrame, CnnInput, CnnOutput, ControllerState, NodeStats, PreyPosition, Stamp,
+    ApsFrame, CnnInput, CnnOutput, ControllerState, GroundTruth, NodeStats, PreyPosition, Stamp,
 };
 
 /// A fixed-size message the runtime can publish in place.
@@ -36,5 +36,6 @@ payload!(
     CnnOutput,
     PreyPosition,
     ControllerState,
-    NodeStats
+    NodeStats,
+    GroundTruth
 );

@@ -343,6 +343,20 @@ pub fn write_labels<W: Write>(writer: W, labels: &[Label]) -> io::Result<()> {
     out.flush()
 }
 
+/// The TargetLabeler file PRED18 ships beside `recording`: `<stem>-targets.txt`, or
+/// `<stem>-targets-resized-targets.txt`, when one exists.
+pub fn beside(recording: &std::path::Path) -> Option<std::path::PathBuf> {
+    let stem = recording.file_stem()?.to_string_lossy().into_owned();
+    let dir = recording.parent().unwrap_or(std::path::Path::new("."));
+    [
+        format!("{stem}-targets.txt"),
+        format!("{stem}-targets-resized-targets.txt"),
+    ]
+    .into_iter()
+    .map(|name| dir.join(name))
+    .find(|p| p.is_file())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,10 +5,13 @@ use std::io::BufReader;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
-use predator_messages::{topic, ApsFrame, DvsEvent, EventBatchHeader, Stamp, BATCH_END_OF_STREAM};
+use predator_messages::{
+    topic, ApsFrame, DvsEvent, EventBatchHeader, GroundTruth, Stamp, BATCH_END_OF_STREAM,
+};
 use predator_runtime::{clock, EventOutput, Flow, Output, RuntimeError, StageNode, Wake};
 
 use crate::aedat2::{Aedat2Reader, Packet};
+use crate::labels::{parse_labels, Label};
 use crate::pacing::{batches, BatchLimits, Pacer};
 use crate::{ReplayParams, SensorParams, SourceParams, SyntheticParams, SyntheticSource};
 
@@ -29,13 +32,41 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
         .map_err(|e| RuntimeError::Stage(e.to_string()))?;
     let node = StageNode::<ipc::Service>::from_env()?;
     let events = node.event_output(topic::DVS_EVENTS)?;
+    let truth = node.output::<GroundTruth>(topic::GROUND_TRUTH)?;
     match params.source {
-        SourceParams::Synthetic(p) => run_synthetic(&node, &events, p),
+        SourceParams::Synthetic(p) => run_synthetic(&node, &events, &truth, p),
         SourceParams::Aedat(p) => {
             let frames = node.output::<ApsFrame>(topic::APS_FRAMES)?;
-            run_replay(&node, &events, &frames, &p)
+            run_replay(&node, &events, &frames, &truth, &p)
         }
     }
+}
+
+/// How often the synthetic source publishes its ground truth, in µs of sensor time.
+const SYNTHETIC_TRUTH_PERIOD_US: i64 = 10_000;
+
+/// Publishes one label as ground truth.
+fn publish_truth(
+    truth: &Output<ipc::Service, GroundTruth>,
+    label: &Label,
+    valid_for_us: i64,
+) -> Result<(), RuntimeError> {
+    truth
+        .publish(&origin(label.t_us), |g| {
+            *g = GroundTruth {
+                stamp: g.stamp,
+                label_frame: label.frame,
+                has_target: label.target.is_some() as u8,
+                reserved: [0; 3],
+                type_id: label.target.map_or(0, |t| t.type_id),
+                x_px: label.target.map_or(-1.0, |t| t.x as f32),
+                y_px: label.target.map_or(-1.0, |t| t.y as f32),
+                width_px: label.target.map_or(0.0, |t| t.width as f32),
+                height_px: label.target.map_or(0.0, |t| t.height as f32),
+                valid_for_us,
+            }
+        })
+        .map(|_| ())
 }
 
 fn header(first: &DvsEvent, last: &DvsEvent, width: u16, height: u16) -> EventBatchHeader {
@@ -77,8 +108,10 @@ fn end_of_stream(
 fn run_synthetic(
     node: &StageNode<ipc::Service>,
     events_out: &EventOutput<ipc::Service>,
+    truth: &Output<ipc::Service, GroundTruth>,
     params: SyntheticParams,
 ) -> Result<(), RuntimeError> {
+    let mut next_truth_us = 0;
     let mut source =
         SyntheticSource::new(params).map_err(|e| RuntimeError::Stage(e.to_string()))?;
     let period = Duration::from_micros(source.period_us().max(50) as u64);
@@ -104,6 +137,23 @@ fn run_synthetic(
             let Some(info) = source.next_batch(&mut batch) else {
                 return Ok(Flow::Stop);
             };
+            // The synthetic scene knows where its prey is: that is its ground truth.
+            while next_truth_us <= info.last_t_us {
+                let b = source.target_at(next_truth_us);
+                let label = Label {
+                    frame: next_truth_us / SYNTHETIC_TRUTH_PERIOD_US,
+                    t_us: next_truth_us,
+                    target: Some(crate::labels::Target {
+                        x: b.x.round() as i32,
+                        y: b.y.round() as i32,
+                        type_id: 0,
+                        width: b.width.round() as i32,
+                        height: b.height.round() as i32,
+                    }),
+                };
+                publish_truth(truth, &label, SYNTHETIC_TRUTH_PERIOD_US)?;
+                next_truth_us += SYNTHETIC_TRUTH_PERIOD_US;
+            }
             // A source may be configured with larger batches than a message holds: split them.
             for chunk in batches(&batch, limits) {
                 let h = header(&chunk[0], &chunk[chunk.len() - 1], width, height);
@@ -194,8 +244,21 @@ fn run_replay(
     node: &StageNode<ipc::Service>,
     events_out: &EventOutput<ipc::Service>,
     frames_out: &Output<ipc::Service, ApsFrame>,
+    truth: &Output<ipc::Service, GroundTruth>,
     p: &ReplayParams,
 ) -> Result<(), RuntimeError> {
+    let labels = match &p.labels {
+        Some(path) => {
+            let file = std::fs::File::open(path)
+                .map_err(|e| RuntimeError::Stage(format!("cannot open {}: {e}", path.display())))?;
+            let labels = parse_labels(BufReader::new(file))
+                .map_err(|e| RuntimeError::Stage(format!("{}: {e}", path.display())))?;
+            tracing::info!(path = %path.display(), labels = labels.len(), "ground truth");
+            Some(labels)
+        }
+        None => None,
+    };
+    let mut next_label = 0usize;
     let mut replay = Replay::open(p)?;
     let (width, height) = (replay.reader.header().width, replay.reader.header().height);
     tracing::info!(path = %p.path.display(), width, height, speed = p.speed, "replaying");
@@ -238,6 +301,7 @@ fn run_replay(
                     tracing::info!("end of the recording: looping");
                     replay = Replay::open(p)?;
                     skipped_reported = 0;
+                    next_label = 0;
                     pacer.reanchor();
                     continue;
                 }
@@ -278,6 +342,14 @@ fn run_replay(
                 skipped_events: new_skips.min(u64::from(u32::MAX)) as u32,
                 ..header(first, last, width, height)
             };
+            // Labels up to this batch's end go out before it: time-aligned ground truth.
+            if let Some(labels) = &labels {
+                let all = labels.labels();
+                while next_label < all.len() && all[next_label].t_us <= last.t_us {
+                    publish_truth(truth, &all[next_label], labels.validity_us())?;
+                    next_label += 1;
+                }
+            }
             events_out.publish(h, &origin(last.t_us), batch)?;
             last_t_us = last.t_us;
             replay.next_event += batch.len();

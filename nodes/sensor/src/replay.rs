@@ -28,6 +28,9 @@ pub struct ReplayParams {
     pub wait_for_readers: usize,
     /// Start anyway after this many seconds of waiting for readers. Default 10.
     pub wait_timeout_s: f64,
+    /// TargetLabeler file published as ground truth beside the events (relative to the launch
+    /// config's folder). Default: `<recording>-targets.txt` beside the recording, if it exists.
+    pub labels: Option<PathBuf>,
 }
 
 impl Default for ReplayParams {
@@ -41,6 +44,7 @@ impl Default for ReplayParams {
             max_batch_span_ms: 1.0,
             wait_for_readers: 1,
             wait_timeout_s: 10.0,
+            labels: None,
         }
     }
 }
@@ -55,6 +59,12 @@ pub enum ReplayError {
     /// The file is not there.
     #[error("replay: recording {path} does not exist")]
     Missing {
+        /// The resolved path.
+        path: PathBuf,
+    },
+    /// The labels file is not there.
+    #[error("replay: labels file {path} does not exist")]
+    MissingLabels {
         /// The resolved path.
         path: PathBuf,
     },
@@ -77,6 +87,7 @@ impl ReplayError {
     pub fn parameter(&self) -> &'static str {
         match self {
             Self::NoPath | Self::Missing { .. } => "path",
+            Self::MissingLabels { .. } => "labels",
             Self::OutOfRange { param, .. } => param,
         }
     }
@@ -118,6 +129,16 @@ impl ReplayParams {
             return Err(ReplayError::Missing { path });
         }
         self.path = std::fs::canonicalize(&path).unwrap_or(path);
+        self.labels = match &self.labels {
+            Some(l) => {
+                let l = base.join(l);
+                if !l.is_file() {
+                    return Err(ReplayError::MissingLabels { path: l });
+                }
+                Some(std::fs::canonicalize(&l).unwrap_or(l))
+            }
+            None => crate::labels::beside(&self.path),
+        };
         Ok(())
     }
 }
