@@ -133,3 +133,20 @@ fn a_killed_launcher_takes_its_nodes_along_and_the_next_launch_cleans_up() {
     assert!(again.wait_exit().status.success());
     assert_eq!(instance_files(&s.name), Vec::<std::path::PathBuf>::new());
 }
+
+#[test]
+fn a_node_that_ignores_sigterm_is_killed_after_the_stop_timeout() {
+    let s = Scratch::new("stubborn");
+    let cfg = format!(
+        "{}\n[nodes.stubborn]\ncommand = [\"sh\", \"-c\", \"trap '' TERM; while true; do sleep 0.1; done\"]\n",
+        pipeline_config(5.0, 1000).replace("stop_timeout_ms = 5000", "stop_timeout_ms = 500")
+    );
+    let cfg = s.write("p.toml", &cfg);
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    let st = l.wait_running(&["sensor", "accumulator", "stubborn"]);
+    let stubborn = pid_of(&st, "stubborn");
+    assert!(run(&["stop", "--name", &s.name]).status.success());
+    assert!(l.wait_exit().status.success());
+    assert!(!alive(stubborn), "the stubborn node survived");
+    assert_eq!(instance_files(&s.name), Vec::<std::path::PathBuf>::new());
+}

@@ -82,3 +82,27 @@ fn a_frozen_probe_never_slows_the_stage() {
     assert!(gaps.is_empty(), "the sensor stalled or skipped: {gaps:?}");
     frozen.continue_process();
 }
+
+#[test]
+fn probe_show_draws_cnn_inputs_in_the_terminal() {
+    let s = Scratch::new("show");
+    let cfg = s.write("p.toml", &pipeline_config(1.0, 1000));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["sensor", "accumulator"]);
+    let out = run(&[
+        "probe",
+        "cnn/input",
+        "--show",
+        "--count",
+        "1",
+        "--name",
+        &s.name,
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    // One summary line, then 18 rows of 36 half blocks (two pixel rows each).
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), 18, "{text}");
+    assert!(rows.iter().all(|r| r.matches('▀').count() == 36), "{text}");
+    assert!(text.contains("\x1b[38;2;"), "24-bit grey levels");
+}
