@@ -21,8 +21,8 @@ pub struct Cli {
 /// `predator recording ...`.
 #[derive(Debug, Subcommand)]
 pub enum RecordingCommand {
-    /// Format, chip, duration, event/frame/IMU counts, skipped words and the event rate over
-    /// time of a recording (AEDAT 2.0).
+    /// Format, camera, duration, event/frame/IMU counts, skipped items and the event rate over
+    /// time of a recording (AEDAT 2.0, 3.1 or 4.0).
     Info {
         /// The recording.
         file: PathBuf,
@@ -126,7 +126,7 @@ pub enum Command {
     /// --json one JSON object per input per line (with the ground-truth class when a
     /// TargetLabeler file lies beside the recording).
     Frames {
-        /// The recording (AEDAT 2.0, as jAER writes it).
+        /// The recording (AEDAT 2.0 as jAER writes it, 3.1 or 4.0).
         recording: PathBuf,
         /// Folder for the PNG images.
         #[arg(long, value_name = "DIR")]

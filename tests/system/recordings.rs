@@ -63,7 +63,8 @@ fn recording_info_counts_what_the_synthetic_recording_holds() {
         "{info}"
     );
     assert_eq!(info["rate_hz"].as_array().unwrap().len(), 20);
-    assert_eq!(info["skipped_words"], 0);
+    assert_eq!(info["skipped"], 0);
+    assert_eq!(info["format"], "AEDAT 2.0 (jAER)");
 }
 
 #[test]

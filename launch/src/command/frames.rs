@@ -8,8 +8,9 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use predator_accumulator::{Accumulator, AccumulatorParams};
 use predator_messages::{CnnInput, Stamp, CNN_MAX_SIDE, CNN_OUTPUT_NAMES, INPUT_ORIGIN_APS};
-use predator_sensor::aedat2::{Aedat2Reader, Packet};
+use predator_sensor::aedat2::Packet;
 use predator_sensor::labels::{parse_labels, Labels};
+use predator_sensor::recording::Recording;
 use serde_json::json;
 
 use crate::config::{self, NodeKind};
@@ -18,7 +19,7 @@ use crate::truth::{self, SizeThresholds};
 
 /// Options of `predator frames`.
 pub struct FramesOptions {
-    /// The recording (AEDAT 2.0).
+    /// The recording (AEDAT 2.0, 3.1 or 4.0).
     pub recording: PathBuf,
     /// Folder for the PNG images (one per input, and grid.png).
     pub out: Option<PathBuf>,
@@ -36,8 +37,6 @@ pub struct FramesOptions {
 
 /// Inputs shown in grid.png.
 const GRID_TILES: usize = 100;
-/// Events read per packet.
-const PACKET_EVENTS: usize = 8192;
 
 fn params(opts: &FramesOptions) -> anyhow::Result<AccumulatorParams> {
     let Some(path) = &opts.config else {
@@ -92,12 +91,11 @@ fn blank_input() -> Box<CnnInput> {
 /// Runs `predator frames`.
 pub fn run(opts: &FramesOptions) -> anyhow::Result<()> {
     let params = params(opts)?;
-    let file = std::fs::File::open(&opts.recording)
-        .with_context(|| format!("cannot open {}", opts.recording.display()))?;
-    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
-    let mut reader = Aedat2Reader::new(BufReader::with_capacity(1 << 20, file))
-        .with_context(|| format!("{}", opts.recording.display()))?;
-    let (width, height) = (reader.header().width, reader.header().height);
+    let size = std::fs::metadata(&opts.recording)
+        .map(|m| m.len())
+        .unwrap_or(0);
+    let mut reader = Recording::open(&opts.recording)?;
+    let (width, height) = reader.size();
     let mut acc = Accumulator::new(&params, width, height)?;
 
     let label_file = opts
@@ -174,7 +172,7 @@ pub fn run(opts: &FramesOptions) -> anyhow::Result<()> {
         Ok(opts.max.is_none_or(|m| count.get() < m))
     };
 
-    'read: while reader.next_packet(PACKET_EVENTS, &mut packet)? {
+    'read: while reader.next_packet(&mut packet)? {
         let mut failure = None;
         let mut more = true;
         acc.push_events(&packet.events, |frame| {
@@ -205,7 +203,7 @@ pub fn run(opts: &FramesOptions) -> anyhow::Result<()> {
             }
         }
         if progress && last_progress.elapsed().as_millis() > 200 {
-            let pct = 100.0 * reader.stats().bytes_read as f64 / size.max(1) as f64;
+            let pct = 100.0 * reader.counts().bytes_read as f64 / size.max(1) as f64;
             eprint!("\rframes: {pct:5.1}%  {} inputs", count.get());
             last_progress = Instant::now();
         }
@@ -218,15 +216,15 @@ pub fn run(opts: &FramesOptions) -> anyhow::Result<()> {
             grid.write(&dir.join("grid.png"))?;
         }
     }
-    let stats = reader.stats();
+    let stats = reader.counts();
     eprintln!(
-        "{}: {} CNN inputs ({dvs} DVS, {aps} APS) from {} events and {} frames; {} events filtered, {} skipped words{}",
+        "{}: {} CNN inputs ({dvs} DVS, {aps} APS) from {} events and {} frames; {} events filtered, {} skipped{}",
         opts.recording.display(),
         count.get(),
-        stats.dvs_events,
+        stats.events,
         stats.frames,
         acc.events_filtered(),
-        stats.skipped.total(),
+        stats.skipped,
         match &label_file {
             Some(p) => format!("; labels from {}", p.display()),
             None => String::new(),

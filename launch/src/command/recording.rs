@@ -1,13 +1,14 @@
 //! `predator recording`: look inside a recording, or make one from the synthetic scene.
 
-use std::io::{BufReader, BufWriter, IsTerminal};
+use std::io::{BufWriter, IsTerminal};
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
 use predator_messages::DvsEvent;
-use predator_sensor::aedat2::{Aedat2Reader, Aedat2Writer, Packet};
+use predator_sensor::aedat2::{Aedat2Writer, Packet};
 use predator_sensor::labels::{write_labels, Label, Target};
+use predator_sensor::recording::Recording;
 use predator_sensor::{SyntheticParams, SyntheticSource};
 use serde::Serialize;
 
@@ -21,8 +22,8 @@ pub struct Info {
     pub path: String,
     /// Its format.
     pub format: &'static str,
-    /// The chip named in the header.
-    pub chip: String,
+    /// The camera named in the header.
+    pub camera: String,
     /// Sensor width in pixels.
     pub width: u16,
     /// Sensor height in pixels.
@@ -43,32 +44,22 @@ pub struct Info {
     pub imu_samples: u64,
     /// External-input (special) events.
     pub special_events: u64,
-    /// Invalid words skipped, in total.
-    pub skipped_words: u64,
-    /// 32-bit timestamp wraps unwrapped.
-    pub timestamp_wraps: u64,
-    /// Timestamps that went backwards (not a wrap).
-    pub backwards_timestamps: u64,
+    /// Invalid words, events, frames or packets skipped, in total.
+    pub skipped: u64,
     /// Event rate per 100 ms bin of recording time, in events per second.
     pub rate_hz: Vec<f64>,
 }
 
 /// Reads the whole recording at `path` (streaming, constant memory).
 pub fn info(path: &Path) -> anyhow::Result<Info> {
-    let file =
-        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
-    let mut reader = Aedat2Reader::new(BufReader::with_capacity(1 << 20, file))
-        .with_context(|| format!("{}", path.display()))?;
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let mut reader = Recording::open(path)?;
     let progress = std::io::stderr().is_terminal() && size > 50_000_000;
     let mut last_progress = Instant::now();
     let mut packet = Packet::default();
     let (mut first, mut last, mut on) = (None::<i64>, None::<i64>, 0u64);
     let mut bins: Vec<u64> = Vec::new();
-    while reader
-        .next_packet(1 << 16, &mut packet)
-        .with_context(|| format!("{}", path.display()))?
-    {
+    while reader.next_packet(&mut packet)? {
         for e in &packet.events {
             let t0 = *first.get_or_insert(e.t_us);
             last = Some(e.t_us);
@@ -81,7 +72,7 @@ pub fn info(path: &Path) -> anyhow::Result<Info> {
             bins[bin] += 1;
         }
         if progress && last_progress.elapsed().as_millis() > 200 {
-            let pct = 100.0 * reader.stats().bytes_read as f64 / size.max(1) as f64;
+            let pct = 100.0 * reader.counts().bytes_read as f64 / size.max(1) as f64;
             eprint!("\rreading: {pct:5.1}%");
             last_progress = Instant::now();
         }
@@ -89,28 +80,26 @@ pub fn info(path: &Path) -> anyhow::Result<Info> {
     if progress {
         eprintln!("\rreading: 100.0%");
     }
-    let h = reader.header();
-    let s = reader.stats();
+    let (width, height) = reader.size();
+    let s = reader.counts();
     Ok(Info {
         path: path.display().to_string(),
-        format: "AEDAT 2.0 (jAER)",
-        chip: h.chip_name.clone(),
-        width: h.width,
-        height: h.height,
+        format: reader.format(),
+        camera: reader.camera(),
+        width,
+        height,
         duration_s: match (first, last) {
             (Some(a), Some(b)) => (b - a) as f64 / 1e6,
             _ => 0.0,
         },
         first_t_us: first,
         last_t_us: last,
-        events: s.dvs_events,
+        events: s.events,
         on_events: on,
         frames: s.frames,
         imu_samples: s.imu_samples,
         special_events: s.special_events,
-        skipped_words: s.skipped.total(),
-        timestamp_wraps: s.timestamp_wraps,
-        backwards_timestamps: s.backwards_timestamps,
+        skipped: s.skipped,
         rate_hz: bins
             .iter()
             .map(|n| *n as f64 * 1e6 / RATE_BIN_US as f64)
@@ -153,7 +142,7 @@ pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
     let peak = i.rate_hz.iter().copied().fold(0.0, f64::max);
     println!("{}", i.path);
     println!("  format      {}", i.format);
-    println!("  chip        {} ({}x{})", i.chip, i.width, i.height);
+    println!("  camera      {} ({}x{})", i.camera, i.width, i.height);
     println!("  duration    {:.3} s", i.duration_s);
     println!(
         "  events      {} ({} ON, {} OFF)",
@@ -165,8 +154,8 @@ pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
     println!("  IMU samples {}", i.imu_samples);
     println!("  special     {}", i.special_events);
     println!(
-        "  skipped     {} words; {} timestamp wraps, {} backwards timestamps",
-        i.skipped_words, i.timestamp_wraps, i.backwards_timestamps
+        "  skipped     {} (invalid words, events, frames or packets)",
+        i.skipped
     );
     println!(
         "  event rate  peak {:.0} ev/s, mean {:.0} ev/s (per 100 ms):",

@@ -4,8 +4,9 @@
 //! [`predator_messages::DvsEvent`] in time order, in jAER coordinates (origin lower-left). For now
 //! the sources are [`synthetic`], a deterministic scene of a prey robot moving across a DAVIS240
 //! field of view (a function of its parameters and seed alone, never of the wall clock), and
-//! [`replay`] of AEDAT 2.0 recordings ([`aedat2`], with TargetLabeler ground truth in [`labels`]).
-//! AEDAT 3.1/4.0 and DV network streams are to come as further [`SourceParams`] variants.
+//! [`replay`] of recordings in AEDAT 2.0 ([`aedat2`], jAER, as PRED18 ships them, with
+//! TargetLabeler ground truth in [`labels`]), 3.1 ([`aedat3`]) and 4.0 ([`aedat4`]), opened by
+//! [`recording::Recording`]. DV network streams are to come as a further [`SourceParams`] variant.
 //!
 //! A launch config chooses the source with a `source` key next to that source's own fields, each
 //! of which has a default; a misspelt field is an error, not silently ignored:
@@ -19,7 +20,10 @@
 #![warn(missing_docs)]
 
 pub mod aedat2;
+pub mod aedat3;
+pub mod aedat4;
 pub mod labels;
+pub mod recording;
 pub mod replay;
 pub mod synthetic;
 

@@ -10,9 +10,10 @@ use predator_messages::{
 };
 use predator_runtime::{clock, EventOutput, Flow, Output, RuntimeError, StageNode, Wake};
 
-use crate::aedat2::{Aedat2Reader, Packet};
+use crate::aedat2::Packet;
 use crate::labels::{parse_labels, Label};
 use crate::pacing::{batches, BatchLimits, Pacer};
+use crate::recording::Recording;
 use crate::{ReplayParams, SensorParams, SourceParams, SyntheticParams, SyntheticSource};
 
 /// Most batches one wake-up publishes when the stage fell behind (a loaded machine), so the loop
@@ -175,7 +176,7 @@ fn run_synthetic(
 
 /// A recording being replayed: the reader and the decoded packet not yet published.
 struct Replay {
-    reader: Aedat2Reader<BufReader<std::fs::File>>,
+    reader: Recording,
     packet: Packet,
     /// Events of `packet` already published.
     next_event: usize,
@@ -187,10 +188,7 @@ struct Replay {
 
 impl Replay {
     fn open(p: &ReplayParams) -> Result<Self, RuntimeError> {
-        let file = std::fs::File::open(&p.path)
-            .map_err(|e| RuntimeError::Stage(format!("cannot open {}: {e}", p.path.display())))?;
-        let reader = Aedat2Reader::new(BufReader::with_capacity(1 << 20, file))
-            .map_err(|e| RuntimeError::Stage(format!("{}: {e}", p.path.display())))?;
+        let reader = Recording::open(&p.path).map_err(|e| RuntimeError::Stage(e.to_string()))?;
         Ok(Self {
             reader,
             packet: Packet::default(),
@@ -209,8 +207,8 @@ impl Replay {
             self.next_frame = 0;
             let more = self
                 .reader
-                .next_packet(p.max_events_per_batch, &mut self.packet)
-                .map_err(|e| RuntimeError::Stage(format!("{}: {e}", p.path.display())))?;
+                .next_packet(&mut self.packet)
+                .map_err(|e| RuntimeError::Stage(e.to_string()))?;
             if !more {
                 return Ok(false);
             }
@@ -260,8 +258,15 @@ fn run_replay(
     };
     let mut next_label = 0usize;
     let mut replay = Replay::open(p)?;
-    let (width, height) = (replay.reader.header().width, replay.reader.header().height);
-    tracing::info!(path = %p.path.display(), width, height, speed = p.speed, "replaying");
+    let (width, height) = replay.reader.size();
+    tracing::info!(
+        path = %p.path.display(),
+        format = replay.reader.format(),
+        width,
+        height,
+        speed = p.speed,
+        "replaying"
+    );
     let limits = BatchLimits {
         max_events: p.max_events_per_batch,
         max_span_us: (p.max_batch_span_ms * 1000.0).round() as i64,
@@ -335,7 +340,7 @@ fn run_replay(
             let (first, last) = (&batch[0], &batch[batch.len() - 1]);
             // Invalid words the reader skipped since the previous batch (a fresh reader after a
             // loop starts counting again).
-            let skipped = replay.reader.stats().skipped.total();
+            let skipped = replay.reader.counts().skipped;
             let new_skips = skipped.saturating_sub(skipped_reported);
             skipped_reported = skipped;
             let h = EventBatchHeader {

@@ -1,0 +1,221 @@
+//! Decode throughput of recordings from page cache, in events per second.
+//!
+//! `cargo bench -p predator-sensor --bench decode` (`-- --json` for one JSON object at the end).
+//! - AEDAT 2.0: the synthetic scene written by predator's own writer, one core.
+//! - AEDAT 4.0: files dv-processing writes (uncompressed, LZ4, Zstd), read by predator
+//!   (sequentially, and with packets decoded in parallel while order is kept) and, in the same
+//!   run, by dv-processing's `MonoCameraRecording` through `../shared/peers/dv_read_aedat4.py`
+//!   (the peers folder: `$PREDATOR_PEERS`, else `<workspace>/../shared/peers`).
+//!
+//! Every file is read once before timing, so all readers see it in the page cache.
+
+// The peer helpers of the interop tests (the bench uses only some of them).
+#[path = "../tests/common/mod.rs"]
+#[allow(dead_code)]
+mod common;
+
+use std::io::BufReader;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use predator_sensor::aedat4::{Aedat4Reader, ParallelOptions};
+use serde_json::{json, Value};
+
+use predator_messages::DvsEvent;
+use predator_sensor::aedat2::{Aedat2Reader, Aedat2Writer, Packet};
+use predator_sensor::{SyntheticParams, SyntheticSource};
+
+const RUNS: usize = 5;
+/// Events per packet, as the replay asks for them.
+const PACKET_EVENTS: usize = 8192;
+
+fn write_aedat2(path: &Path, seconds: f64) -> u64 {
+    let params = SyntheticParams {
+        duration_s: seconds,
+        event_rate_hz: 1_000_000.0,
+        ..SyntheticParams::default()
+    };
+    let mut source = SyntheticSource::new(params).expect("synthetic params");
+    let file = std::fs::File::create(path).expect("temp file");
+    let mut writer = Aedat2Writer::new(std::io::BufWriter::new(file)).expect("writer");
+    let mut batch: Vec<DvsEvent> = Vec::new();
+    let mut n = 0;
+    while source.next_batch(&mut batch).is_some() {
+        writer.write_events(&batch).expect("write");
+        n += batch.len() as u64;
+    }
+    writer.finish().expect("finish");
+    n
+}
+
+fn read_aedat2(path: &Path) -> (u64, Duration) {
+    let start = Instant::now();
+    let file = std::fs::File::open(path).expect("open");
+    let mut reader = Aedat2Reader::new(BufReader::with_capacity(1 << 20, file)).expect("header");
+    let mut packet = Packet::default();
+    let mut n = 0u64;
+    let mut checksum = 0i64;
+    while reader
+        .next_packet(PACKET_EVENTS, &mut packet)
+        .expect("decode")
+    {
+        n += packet.events.len() as u64;
+        checksum = checksum.wrapping_add(packet.events.last().map_or(0, |e| e.t_us));
+    }
+    std::hint::black_box(checksum);
+    (n, start.elapsed())
+}
+
+fn read_aedat4(path: &Path, workers: usize) -> (u64, Duration) {
+    let start = Instant::now();
+    let file = std::fs::File::open(path).expect("open");
+    let mut reader = Aedat4Reader::new(BufReader::with_capacity(1 << 20, file)).expect("header");
+    let mut n = 0u64;
+    if workers <= 1 {
+        let mut packet = Packet::default();
+        while reader.next_packet(&mut packet).expect("decode") {
+            n += packet.events.len() as u64;
+        }
+    } else {
+        let options = ParallelOptions {
+            workers,
+            ahead: 4 * workers,
+        };
+        reader
+            .for_each_parallel(options, |_, packet| {
+                n += packet.events.len() as u64;
+                ControlFlow::Continue(())
+            })
+            .expect("decode");
+    }
+    (n, start.elapsed())
+}
+
+/// Median of `RUNS` runs of `f` (events, time) in M events/s.
+fn median_meps(mut f: impl FnMut() -> (u64, Duration), expect: u64) -> f64 {
+    let _ = f(); // page cache, allocations
+    let mut runs: Vec<f64> = (0..RUNS)
+        .map(|_| {
+            let (n, t) = f();
+            assert_eq!(n, expect, "every event decoded");
+            n as f64 / t.as_secs_f64() / 1e6
+        })
+        .collect();
+    runs.sort_by(f64::total_cmp);
+    runs[RUNS / 2]
+}
+
+fn peer_meps(python: &Path, path: &Path) -> Option<f64> {
+    let peers = std::env::var_os("PREDATOR_PEERS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| common::workspace().join("../shared/peers"));
+    let out = std::process::Command::new(python)
+        .arg(peers.join("dv_read_aedat4.py"))
+        .arg(path)
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        eprintln!("peer failed: {}", String::from_utf8_lossy(&out.stderr));
+        return None;
+    }
+    let v: Value = serde_json::from_slice(&out.stdout).ok()?;
+    v["median_meps"].as_f64()
+}
+
+/// AEDAT 4.0 rows: (compression, predator sequential, predator parallel, dv-processing, goal).
+fn aedat4_rows(dir: &Path, events: u64) -> Vec<(String, f64, f64, Option<f64>, f64)> {
+    let Some(python) = common::peer_python() else {
+        println!(
+            "AEDAT 4.0: needs dv-processing to write the files ({})",
+            common::INSTALL
+        );
+        return Vec::new();
+    };
+    let out = dir.to_str().expect("a UTF-8 temporary path");
+    common::run_script(
+        &python,
+        &common::script("write_aedat4.py"),
+        &[out, "--bench", &events.to_string()],
+    );
+    let workers = std::thread::available_parallelism()
+        .map_or(2, usize::from)
+        .max(2);
+    [("NONE", 1.0), ("LZ4", 1.5), ("ZSTD", 1.5)]
+        .into_iter()
+        .map(|(name, goal)| {
+            let path = dir.join(format!("bench_{name}.aedat4"));
+            let seq = median_meps(|| read_aedat4(&path, 1), events);
+            let par = median_meps(|| read_aedat4(&path, workers), events);
+            let peer = peer_meps(&python, &path);
+            (name.to_string(), seq, par, peer, goal)
+        })
+        .collect()
+}
+
+fn main() {
+    let json = std::env::args().any(|a| a == "--json");
+    let dir = std::env::temp_dir().join(format!("predator-decode-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("scene.aedat");
+    let written = write_aedat2(&path, 20.0);
+    let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    let _ = read_aedat2(&path); // into the page cache
+    let mut runs: Vec<f64> = (0..RUNS)
+        .map(|_| {
+            let (n, t) = read_aedat2(&path);
+            assert_eq!(n, written, "every event decoded");
+            n as f64 / t.as_secs_f64() / 1e6
+        })
+        .collect();
+    runs.sort_by(f64::total_cmp);
+    let (best, median) = (runs[RUNS - 1], runs[RUNS / 2]);
+    println!(
+        "decode from page cache, one core: {written} events ({:.0} MB), {RUNS} runs",
+        bytes as f64 / 1e6
+    );
+    println!(
+        "{:<28} {:>14} {:>14}",
+        "format", "best M ev/s", "median M ev/s"
+    );
+    println!(
+        "{:<28} {best:>14.1} {median:>14.1}   (goal: 150)",
+        "AEDAT 2.0 (jAER)"
+    );
+    let aedat4_events = 5_000_000;
+    let rows = aedat4_rows(&dir, aedat4_events);
+    if !rows.is_empty() {
+        println!();
+        println!(
+            "AEDAT 4.0 written by dv-processing, {aedat4_events} events, median M ev/s ({} cores):",
+            std::thread::available_parallelism().map_or(2, usize::from)
+        );
+        println!(
+            "{:<8} {:>12} {:>12} {:>15} {:>10} {:>6}",
+            "packets", "predator", "parallel", "dv-processing", "ratio", "goal"
+        );
+        for (name, seq, par, peer, goal) in &rows {
+            let best = seq.max(*par);
+            let (peer_s, ratio) = match peer {
+                Some(p) => (format!("{p:.1}"), format!("{:.2}x", best / p)),
+                None => ("-".into(), "-".into()),
+            };
+            println!("{name:<8} {seq:>12.1} {par:>12.1} {peer_s:>15} {ratio:>10} {goal:>5.1}x");
+        }
+    }
+    if json {
+        let aedat4: Vec<Value> = rows
+            .iter()
+            .map(|(name, seq, par, peer, goal)| {
+                json!({"compression": name, "predator_meps": seq, "predator_parallel_meps": par,
+                       "dv_processing_meps": peer, "goal_ratio": goal})
+            })
+            .collect();
+        println!(
+            "{}",
+            json!({"aedat2": {"events": written, "bytes": bytes, "best_meps": best, "median_meps": median},
+                   "aedat4": aedat4})
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,70 @@
+//! Random bytes and mutated files that must never panic the AEDAT 3.1 reader.
+
+use super::tests::{header, sample_file, DAVIS240};
+use super::*;
+use crate::aedat2::Packet;
+
+/// A tiny deterministic generator (xorshift64*).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+/// Reads `bytes` as far as it goes; it must not panic.
+fn survive(bytes: &[u8]) {
+    let options = Aedat3Options {
+        size: None,
+        max_packet_bytes: 1 << 20,
+    };
+    if let Ok(mut reader) = Aedat3Reader::with_options(bytes, options) {
+        let mut packet = Packet::default();
+        for _ in 0..10_000 {
+            if let Ok(false) = reader.next_packet(&mut packet) {
+                break;
+            }
+        }
+    }
+}
+
+#[test]
+fn random_and_mutated_bytes_never_panic() {
+    let mut rng = Rng(0xDEAD_BEEF_1234_5678);
+    let start = header(DAVIS240);
+    for i in 0..3000 {
+        let len = rng.below(800);
+        let mut bytes: Vec<u8> = if i % 2 == 0 {
+            start.clone()
+        } else {
+            Vec::new()
+        };
+        bytes.extend((0..len).map(|_| rng.next() as u8));
+        survive(&bytes);
+    }
+    let original = sample_file();
+    for _ in 0..3000 {
+        let mut bytes = original.clone();
+        for _ in 0..1 + rng.below(8) {
+            let at = rng.below(bytes.len());
+            match rng.below(4) {
+                0 => bytes[at] = rng.next() as u8,
+                1 => bytes[at] ^= 1 << rng.below(8),
+                2 => bytes.truncate(at),
+                _ => bytes[at] = [0, 0xFF, 0x7F, 0x80][rng.below(4)],
+            }
+            if bytes.is_empty() {
+                break;
+            }
+        }
+        survive(&bytes);
+    }
+}

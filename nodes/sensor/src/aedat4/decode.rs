@@ -1,0 +1,408 @@
+//! Decompression and decoding of one packet into a [`Packet`]; the same code serves the
+//! sequential reader and the parallel workers.
+//!
+//! The rules are in the [module documentation](super).
+
+use std::io::Read;
+
+use predator_messages::{ApsFrame, DvsEvent, Stamp, APS_MAX_PIXELS};
+
+use crate::aedat2::{ImuSample, Packet, SpecialEvent};
+
+use super::error::Aedat4Error;
+use super::fb::{self, EventPacket, Frame, ImuPacket, TriggerPacket, EVENT_SIZE};
+use super::header::{Aedat4Header, Compression, StreamKind};
+
+/// Smallest Zstandard window accepted, whatever the packet limit: 8 MiB.
+const MIN_ZSTD_WINDOW: u64 = 8 << 20;
+/// Frames kept for reuse per decoder.
+const SPARE_FRAMES: usize = 2;
+
+/// Where a packet is and what it belongs to.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PacketInfo {
+    /// Its number, counting from 0 in file order.
+    pub index: u64,
+    /// Byte offset of its 8-byte header (`i32 streamId, i32 size`).
+    pub offset: u64,
+    /// The stream it belongs to.
+    pub stream_id: i32,
+    /// Its size in the file, compressed, without the header.
+    pub size: u32,
+}
+
+/// Items skipped, by reason.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Aedat4Skips {
+    /// Events with `x` or `y` outside the stream's `sizeX` x `sizeY`.
+    pub events_out_of_range: u64,
+    /// Frames of more than [`APS_MAX_PIXELS`] pixels.
+    pub frames_too_large: u64,
+    /// Frames of a pixel format other than 8- or 16-bit with 1, 3 or 4 channels.
+    pub frames_unsupported_format: u64,
+    /// Packets of streams of kind [`StreamKind::Other`].
+    pub packets_other_kind: u64,
+}
+
+/// What the reader has decoded so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Aedat4Stats {
+    /// Bytes consumed, header included.
+    pub bytes_read: u64,
+    /// Packets read (decoded, skipped or refused).
+    pub packets: u64,
+    /// Bytes of packet content after decompression.
+    pub decompressed_bytes: u64,
+    /// DVS events handed out.
+    pub dvs_events: u64,
+    /// APS frames handed out.
+    pub frames: u64,
+    /// IMU samples handed out.
+    pub imu_samples: u64,
+    /// Triggers handed out (as special events).
+    pub triggers: u64,
+    /// Packets whose content was refused with an error.
+    pub invalid_packets: u64,
+    /// Skipped items, by reason.
+    pub skipped: Aedat4Skips,
+}
+
+impl Aedat4Stats {
+    /// Adds the item counts of `delta` (not `bytes_read` and `packets`, which the reader keeps).
+    pub(crate) fn add_decoded(&mut self, delta: &Self) {
+        self.decompressed_bytes += delta.decompressed_bytes;
+        self.dvs_events += delta.dvs_events;
+        self.frames += delta.frames;
+        self.imu_samples += delta.imu_samples;
+        self.triggers += delta.triggers;
+        self.invalid_packets += delta.invalid_packets;
+        let (s, d) = (&mut self.skipped, &delta.skipped);
+        s.events_out_of_range += d.events_out_of_range;
+        s.frames_too_large += d.frames_too_large;
+        s.frames_unsupported_format += d.frames_unsupported_format;
+        s.packets_other_kind += d.packets_other_kind;
+    }
+}
+
+/// A packet as read from the file, not yet decompressed.
+#[derive(Debug, Default)]
+pub(crate) struct RawPacket {
+    /// Where it is.
+    pub info: PacketInfo,
+    /// Its content as stored.
+    pub bytes: Vec<u8>,
+}
+
+/// Buffers one decoder reuses from packet to packet.
+#[derive(Default)]
+pub(crate) struct Scratch {
+    decompressed: Vec<u8>,
+    zstd: Option<ruzstd::decoding::FrameDecoder>,
+    spare_frames: Vec<Box<ApsFrame>>,
+}
+
+/// Decodes `raw` into `out` (cleared first, its frames kept for reuse), adding to `stats`.
+pub(crate) fn decode(
+    header: &Aedat4Header,
+    limit: usize,
+    raw: &RawPacket,
+    scratch: &mut Scratch,
+    out: &mut Packet,
+    stats: &mut Aedat4Stats,
+) -> Result<(), Aedat4Error> {
+    for frame in out.frames.drain(..) {
+        if scratch.spare_frames.len() < SPARE_FRAMES {
+            scratch.spare_frames.push(frame);
+        }
+    }
+    out.clear();
+    let result = decode_into(header, limit, raw, scratch, out, stats);
+    if result.is_err() {
+        out.clear();
+        stats.invalid_packets += 1;
+    }
+    result
+}
+
+/// [`decode`] without the clean-up after an error.
+fn decode_into(
+    header: &Aedat4Header,
+    limit: usize,
+    raw: &RawPacket,
+    scratch: &mut Scratch,
+    out: &mut Packet,
+    stats: &mut Aedat4Stats,
+) -> Result<(), Aedat4Error> {
+    let PacketInfo {
+        index: packet,
+        offset,
+        stream_id,
+        ..
+    } = raw.info;
+    let Some(stream) = header.stream(stream_id) else {
+        return Err(Aedat4Error::UnknownStream {
+            offset,
+            packet,
+            stream_id,
+        });
+    };
+    if stream.kind == StreamKind::Other {
+        stats.skipped.packets_other_kind += 1;
+        return Ok(());
+    }
+    let Scratch {
+        decompressed,
+        zstd,
+        spare_frames,
+    } = scratch;
+    let bytes = decompress(header.compression, &raw.bytes, limit, decompressed, zstd).map_err(
+        |failure| match failure {
+            Failure::TooLarge => Aedat4Error::PacketTooLarge {
+                offset,
+                packet,
+                stream_id,
+                limit: limit as u64,
+                decompressed: true,
+            },
+            Failure::Corrupt(reason) => Aedat4Error::Decompression {
+                offset,
+                packet,
+                stream_id,
+                compression: header.compression,
+                reason,
+            },
+        },
+    )?;
+    stats.decompressed_bytes += bytes.len() as u64;
+    let invalid = |reason: String| Aedat4Error::InvalidPacket {
+        offset,
+        packet,
+        stream_id,
+        type_id: stream.type_id.clone(),
+        reason,
+    };
+    let not_fb =
+        |error: fb::RootError| invalid(format!("not a {} FlatBuffer: {error}", stream.type_id));
+    match stream.kind {
+        StreamKind::Events => {
+            let table = fb::root::<EventPacket>(bytes, b"EVTS").map_err(not_fb)?;
+            let (width, height) = stream.size.unwrap_or((0, 0));
+            decode_events(table.event_bytes(), width, height, out, stats);
+        }
+        StreamKind::Frames => {
+            let table = fb::root::<Frame>(bytes, b"FRME").map_err(not_fb)?;
+            decode_frame(&table, spare_frames, out, stats).map_err(invalid)?;
+        }
+        StreamKind::Imu => {
+            let table = fb::root::<ImuPacket>(bytes, b"IMUS").map_err(not_fb)?;
+            out.imu.extend(table.elements().map(|imu| ImuSample {
+                t_us: imu.timestamp(),
+                accel_g: [imu.accel_x(), imu.accel_y(), imu.accel_z()],
+                gyro_dps: [imu.gyro_x(), imu.gyro_y(), imu.gyro_z()],
+                temperature_c: imu.temperature(),
+            }));
+            stats.imu_samples += out.imu.len() as u64;
+        }
+        StreamKind::Triggers => {
+            let table = fb::root::<TriggerPacket>(bytes, b"TRIG").map_err(not_fb)?;
+            out.special
+                .extend(table.elements().map(|trigger| SpecialEvent {
+                    t_us: trigger.timestamp(),
+                    address: u32::from(trigger.kind() as u8),
+                }));
+            stats.triggers += out.special.len() as u64;
+        }
+        StreamKind::Other => {}
+    }
+    Ok(())
+}
+
+/// Why a packet did not decompress.
+enum Failure {
+    /// It decompresses to more than the limit.
+    TooLarge,
+    /// The decompressor's message.
+    Corrupt(String),
+}
+
+/// The content of `raw`, decompressed into `buf` unless it is stored as it is.
+fn decompress<'a>(
+    compression: Compression,
+    raw: &'a [u8],
+    limit: usize,
+    buf: &'a mut Vec<u8>,
+    zstd: &mut Option<ruzstd::decoding::FrameDecoder>,
+) -> Result<&'a [u8], Failure> {
+    buf.clear();
+    let room = limit as u64 + 1;
+    let corrupt = |error: &dyn std::fmt::Display| Failure::Corrupt(error.to_string());
+    match compression {
+        Compression::None => return Ok(raw),
+        Compression::Lz4 | Compression::Lz4High => {
+            lz4_flex::frame::FrameDecoder::new(raw)
+                .take(room)
+                .read_to_end(buf)
+                .map_err(|e| corrupt(&e))?;
+        }
+        Compression::Zstd | Compression::ZstdHigh => {
+            let decoder = zstd.get_or_insert_with(|| {
+                let mut decoder = ruzstd::decoding::FrameDecoder::new();
+                // The window bounds the decoder's memory; a small limit still takes the
+                // windows of ordinary encoders.
+                decoder.set_max_window_size((limit as u64).max(MIN_ZSTD_WINDOW));
+                decoder
+            });
+            // One packet is one frame as DV writes it; further frames are appended.
+            let mut source = raw;
+            while !source.is_empty() && buf.len() <= limit {
+                let frame = ruzstd::decoding::StreamingDecoder::new_with_decoder(
+                    &mut source,
+                    &mut *decoder,
+                )
+                .map_err(|e| corrupt(&e))?;
+                let room = room - buf.len() as u64;
+                frame.take(room).read_to_end(buf).map_err(|e| corrupt(&e))?;
+            }
+        }
+    }
+    if buf.len() > limit {
+        return Err(Failure::TooLarge);
+    }
+    Ok(buf)
+}
+
+/// Decodes DV events (16 bytes each) of a `width` x `height` stream into jAER coordinates.
+fn decode_events(bytes: &[u8], width: u16, height: u16, out: &mut Packet, stats: &mut Aedat4Stats) {
+    let (w, h) = (i32::from(width), i32::from(height));
+    out.events.reserve(bytes.len() / EVENT_SIZE);
+    let mut skipped = 0;
+    for event in bytes.chunks_exact(EVENT_SIZE) {
+        let [t0, t1, t2, t3, t4, t5, t6, t7, x0, x1, y0, y1, polarity, ..] = *event else {
+            continue;
+        };
+        let t = i64::from_le_bytes([t0, t1, t2, t3, t4, t5, t6, t7]);
+        let x = i32::from(i16::from_le_bytes([x0, x1]));
+        let y = i32::from(i16::from_le_bytes([y0, y1]));
+        if x < 0 || y < 0 || x >= w || y >= h {
+            skipped += 1;
+            continue;
+        }
+        out.events.push(DvsEvent::new(
+            t,
+            x as u16,
+            (h - 1 - y) as u16,
+            polarity != 0,
+        ));
+    }
+    stats.dvs_events += out.events.len() as u64;
+    stats.skipped.events_out_of_range += skipped;
+}
+
+/// A zeroed frame on the heap.
+pub(crate) fn new_frame() -> Box<ApsFrame> {
+    Box::new(ApsFrame {
+        stamp: Stamp::default(),
+        frame_start_t_us: 0,
+        frame_end_t_us: 0,
+        exposure_start_t_us: 0,
+        exposure_end_t_us: 0,
+        width: 0,
+        height: 0,
+        reserved: 0,
+        pixels: [0; APS_MAX_PIXELS],
+    })
+}
+
+/// Decodes one DV frame into an [`ApsFrame`] (rows flipped to jAER's bottom-up order, values
+/// scaled to 10 bits), or counts it skipped; an inconsistent frame is an error.
+fn decode_frame(
+    frame: &Frame<'_>,
+    spare: &mut Vec<Box<ApsFrame>>,
+    out: &mut Packet,
+    stats: &mut Aedat4Stats,
+) -> Result<(), String> {
+    let (size_x, size_y, format) = (frame.size_x(), frame.size_y(), frame.format());
+    let (Ok(width), Ok(height)) = (u16::try_from(size_x), u16::try_from(size_y)) else {
+        return Err(format!("frame size {size_x}x{size_y}"));
+    };
+    if width == 0 || height == 0 {
+        return Err(format!("frame size {size_x}x{size_y}"));
+    }
+    // OpenCV type codes: depth in bits 2..0 (0 = 8U, 2 = 16U), channels - 1 above.
+    let format_bits = format as u8;
+    let depth_bytes = match format_bits & 7 {
+        0 => 1,
+        2 => 2,
+        _ => 0,
+    };
+    let channels = usize::from(format_bits >> 3) + 1;
+    if depth_bytes == 0 || !matches!(channels, 1 | 3 | 4) {
+        stats.skipped.frames_unsupported_format += 1;
+        return Ok(());
+    }
+    let (w, h) = (usize::from(width), usize::from(height));
+    let pixels = frame.pixels();
+    let pixel_bytes = depth_bytes * channels;
+    // In u64: the product of two i16 sides and a pixel size may not fit a 32-bit usize.
+    let area = u64::from(width) * u64::from(height);
+    if pixels.len() as u64 != area * pixel_bytes as u64 {
+        return Err(format!(
+            "{} pixel bytes for a {w}x{h} frame of format {format} ({pixel_bytes} bytes per pixel)",
+            pixels.len()
+        ));
+    }
+    if area > APS_MAX_PIXELS as u64 {
+        stats.skipped.frames_too_large += 1;
+        return Ok(());
+    }
+    let mut aps = spare.pop().unwrap_or_else(new_frame);
+    let sample = |px: &[u8]| -> u16 {
+        match depth_bytes {
+            1 => u16::from(px[0]) << 2,
+            _ => u16::from_le_bytes([px[0], px[1]]) >> 6,
+        }
+    };
+    // DV rows run from the top; jAER's row 0 is the bottom one.
+    for (row, dv_row) in pixels.chunks_exact(w * pixel_bytes).enumerate() {
+        let target = &mut aps.pixels[(h - 1 - row) * w..(h - row) * w];
+        for (pixel, px) in target.iter_mut().zip(dv_row.chunks_exact(pixel_bytes)) {
+            *pixel = if channels == 1 {
+                sample(px)
+            } else {
+                let sum: u32 = px
+                    .chunks_exact(depth_bytes)
+                    .take(3)
+                    .map(|c| u32::from(sample(c)))
+                    .sum();
+                (sum / 3) as u16
+            };
+        }
+    }
+    aps.pixels[w * h..].fill(0);
+    let (soe, eoe) = (frame.start_of_exposure(), frame.end_of_exposure());
+    let (sof, eof) = (frame.start_of_frame(), frame.end_of_frame());
+    let (soe, eoe) = if soe == 0 && eoe == 0 {
+        (frame.timestamp(), frame.timestamp())
+    } else {
+        (soe, eoe)
+    };
+    let (sof, eof) = if sof == 0 && eof == 0 {
+        (soe, eoe)
+    } else {
+        (sof, eof)
+    };
+    aps.stamp = Stamp {
+        origin_t_us: eof,
+        ..Stamp::default()
+    };
+    aps.frame_start_t_us = sof;
+    aps.frame_end_t_us = eof;
+    aps.exposure_start_t_us = soe;
+    aps.exposure_end_t_us = eoe;
+    aps.width = width;
+    aps.height = height;
+    aps.reserved = 0;
+    out.frames.push(aps);
+    stats.frames += 1;
+    Ok(())
+}
