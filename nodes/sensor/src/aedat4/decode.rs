@@ -13,8 +13,9 @@ use super::error::Aedat4Error;
 use super::fb::{self, EventPacket, Frame, ImuPacket, TriggerPacket, EVENT_SIZE};
 use super::header::{Aedat4Header, Compression, StreamKind};
 
-/// Smallest Zstandard window accepted, whatever the packet limit: 8 MiB.
-const MIN_ZSTD_WINDOW: u64 = 8 << 20;
+/// Largest Zstandard window accepted (2^27 = 128 MiB, above the packet limit): a corrupt
+/// frame header cannot make the decoder allocate more.
+const ZSTD_WINDOW_LOG_MAX: u32 = 27;
 /// Frames kept for reuse per decoder.
 const SPARE_FRAMES: usize = 2;
 
@@ -97,7 +98,6 @@ pub(crate) struct RawPacket {
 #[derive(Default)]
 pub(crate) struct Scratch {
     decompressed: Vec<u8>,
-    zstd: Option<ruzstd::decoding::FrameDecoder>,
     spare_frames: Vec<Box<ApsFrame>>,
 }
 
@@ -152,27 +152,27 @@ fn decode_into(
     }
     let Scratch {
         decompressed,
-        zstd,
         spare_frames,
     } = scratch;
-    let bytes = decompress(header.compression, &raw.bytes, limit, decompressed, zstd).map_err(
-        |failure| match failure {
-            Failure::TooLarge => Aedat4Error::PacketTooLarge {
-                offset,
-                packet,
-                stream_id,
-                limit: limit as u64,
-                decompressed: true,
-            },
-            Failure::Corrupt(reason) => Aedat4Error::Decompression {
-                offset,
-                packet,
-                stream_id,
-                compression: header.compression,
-                reason,
-            },
-        },
-    )?;
+    let bytes =
+        decompress(header.compression, &raw.bytes, limit, decompressed).map_err(|failure| {
+            match failure {
+                Failure::TooLarge => Aedat4Error::PacketTooLarge {
+                    offset,
+                    packet,
+                    stream_id,
+                    limit: limit as u64,
+                    decompressed: true,
+                },
+                Failure::Corrupt(reason) => Aedat4Error::Decompression {
+                    offset,
+                    packet,
+                    stream_id,
+                    compression: header.compression,
+                    reason,
+                },
+            }
+        })?;
     stats.decompressed_bytes += bytes.len() as u64;
     let invalid = |reason: String| Aedat4Error::InvalidPacket {
         offset,
@@ -231,7 +231,6 @@ fn decompress<'a>(
     raw: &'a [u8],
     limit: usize,
     buf: &'a mut Vec<u8>,
-    zstd: &mut Option<ruzstd::decoding::FrameDecoder>,
 ) -> Result<&'a [u8], Failure> {
     buf.clear();
     let room = limit as u64 + 1;
@@ -245,24 +244,18 @@ fn decompress<'a>(
                 .map_err(|e| corrupt(&e))?;
         }
         Compression::Zstd | Compression::ZstdHigh => {
-            let decoder = zstd.get_or_insert_with(|| {
-                let mut decoder = ruzstd::decoding::FrameDecoder::new();
-                // The window bounds the decoder's memory; a small limit still takes the
-                // windows of ordinary encoders.
-                decoder.set_max_window_size((limit as u64).max(MIN_ZSTD_WINDOW));
-                decoder
-            });
-            // One packet is one frame as DV writes it; further frames are appended.
-            let mut source = raw;
-            while !source.is_empty() && buf.len() <= limit {
-                let frame = ruzstd::decoding::StreamingDecoder::new_with_decoder(
-                    &mut source,
-                    &mut *decoder,
-                )
+            // The C library (the reference decoder, several times faster than a pure-Rust one).
+            // One packet is one frame as DV writes it; further frames are read on. The window
+            // bound caps the decoder's memory whatever a corrupt header claims.
+            let mut decoder =
+                zstd::stream::read::Decoder::with_buffer(raw).map_err(|e| corrupt(&e))?;
+            decoder
+                .window_log_max(ZSTD_WINDOW_LOG_MAX)
                 .map_err(|e| corrupt(&e))?;
-                let room = room - buf.len() as u64;
-                frame.take(room).read_to_end(buf).map_err(|e| corrupt(&e))?;
-            }
+            decoder
+                .take(room)
+                .read_to_end(buf)
+                .map_err(|e| corrupt(&e))?;
         }
     }
     if buf.len() > limit {

@@ -140,9 +140,7 @@ pub(super) fn compress(compression: Compression, content: &[u8]) -> Vec<u8> {
             encoder.write_all(content).unwrap();
             encoder.finish().unwrap()
         }
-        Compression::Zstd | Compression::ZstdHigh => {
-            ruzstd::encoding::compress_to_vec(content, ruzstd::encoding::CompressionLevel::Fastest)
-        }
+        Compression::Zstd | Compression::ZstdHigh => zstd::bulk::compress(content, 1).unwrap(),
     }
 }
 
