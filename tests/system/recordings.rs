@@ -230,3 +230,66 @@ fn a_labelled_recording_publishes_its_ground_truth_beside_the_events() {
         assert_eq!(t["valid_for_us"], 50_000);
     }
 }
+
+/// The Python with dv-processing, as the sensor's interop tests find it; None (with a note) when
+/// missing, unless `PREDATOR_REQUIRE_PEERS=1`.
+fn peer_python() -> Option<std::path::PathBuf> {
+    let python = std::env::var_os("PREDATOR_PEER_PYTHON")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python")
+        });
+    let works = std::process::Command::new(&python)
+        .args(["-c", "import dv_processing, numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if works {
+        return Some(python);
+    }
+    assert!(
+        std::env::var("PREDATOR_REQUIRE_PEERS").as_deref() != Ok("1"),
+        "PREDATOR_REQUIRE_PEERS=1 but dv-processing is missing: python3 -m venv .venv && .venv/bin/pip install dv-processing numpy"
+    );
+    eprintln!("skipped: dv-processing not installed (set PREDATOR_REQUIRE_PEERS=1 to require it)");
+    None
+}
+
+#[test]
+fn an_aedat4_recording_from_dv_processing_is_inspected_and_replayed() {
+    let Some(python) = peer_python() else { return };
+    let s = Scratch::new("dv4");
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../nodes/sensor/tests/py/write_aedat4.py");
+    let out = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(&s.dir)
+        .args(["--bench", "200000"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let path = s.dir.join("bench_LZ4.aedat4");
+    let out = run(&["recording", "info", path.to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["format"], "AEDAT 4.0 (DV)");
+    assert_eq!(info["events"], 200_000, "{info}");
+    // The same recording through the live stages; the replay waits for the accumulator and the
+    // probe, so the probe cannot miss a short recording.
+    let cfg = replay_config(&path).replace("max_batch_span_ms = 20.0", "wait_for_readers = 2");
+    let cfg = s.write("replay.toml", &cfg);
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["accumulator"]);
+    let batches = probe(&s.name, "dvs/events", 5);
+    assert!(
+        batches.iter().all(|b| b["width"] == info["width"]),
+        "{batches:?}"
+    );
+}
