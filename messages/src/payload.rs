@@ -159,6 +159,23 @@ pub struct ApsFrame {
     pub pixels: [u16; APS_MAX_PIXELS],
 }
 
+impl Default for ApsFrame {
+    /// All zero (arrays this long have no derived `Default`).
+    fn default() -> Self {
+        Self {
+            stamp: Stamp::default(),
+            frame_start_t_us: 0,
+            frame_end_t_us: 0,
+            exposure_start_t_us: 0,
+            exposure_end_t_us: 0,
+            width: 0,
+            height: 0,
+            reserved: 0,
+            pixels: [0; APS_MAX_PIXELS],
+        }
+    }
+}
+
 /// [`CnnInput::origin`]: a DVS event histogram.
 pub const INPUT_ORIGIN_DVS: u8 = 0;
 /// [`CnnInput::origin`]: a subsampled APS frame.
@@ -187,6 +204,23 @@ pub struct CnnInput {
     pub reserved: [u8; 5],
     /// `side * side` values, row-major, rows top to bottom; the rest is unused.
     pub values: [f32; CNN_MAX_SIDE * CNN_MAX_SIDE],
+}
+
+impl Default for CnnInput {
+    /// All zero (arrays this long have no derived `Default`).
+    fn default() -> Self {
+        Self {
+            stamp: Stamp::default(),
+            first_t_us: 0,
+            last_t_us: 0,
+            event_count: 0,
+            filtered_events: 0,
+            side: 0,
+            origin: 0,
+            reserved: [0; 5],
+            values: [0.0; CNN_MAX_SIDE * CNN_MAX_SIDE],
+        }
+    }
 }
 
 impl CnnInput {

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use predator_accumulator::{Accumulator, AccumulatorParams};
-use predator_messages::{CnnInput, Stamp, CNN_MAX_SIDE, CNN_OUTPUT_NAMES, INPUT_ORIGIN_APS};
+use predator_messages::{CnnInput, CNN_OUTPUT_NAMES, INPUT_ORIGIN_APS};
 use predator_sensor::aedat2::Packet;
 use predator_sensor::labels::{parse_labels, Labels};
 use predator_sensor::recording::Recording;
@@ -74,20 +74,6 @@ impl Truth {
     }
 }
 
-fn blank_input() -> Box<CnnInput> {
-    Box::new(CnnInput {
-        stamp: Stamp::default(),
-        first_t_us: 0,
-        last_t_us: 0,
-        event_count: 0,
-        filtered_events: 0,
-        side: 0,
-        origin: 0,
-        reserved: [0; 5],
-        values: [0.0; CNN_MAX_SIDE * CNN_MAX_SIDE],
-    })
-}
-
 /// Runs `predator frames`.
 pub fn run(opts: &FramesOptions) -> anyhow::Result<()> {
     let params = params(opts)?;
@@ -133,7 +119,7 @@ pub fn run(opts: &FramesOptions) -> anyhow::Result<()> {
     let mut last_progress = Instant::now();
     let count = std::cell::Cell::new(0u64);
     let (mut dvs, mut aps) = (0u64, 0u64);
-    let mut input = blank_input();
+    let mut input = Box::<CnnInput>::default();
     let mut packet = Packet::default();
 
     let mut emit = |input: &CnnInput| -> anyhow::Result<bool> {

@@ -19,7 +19,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use predator_accumulator::{Accumulator, AccumulatorParams, BackgroundActivityFilter};
-use predator_messages::{CnnInput, DvsEvent, CNN_MAX_SIDE};
+use predator_messages::{CnnInput, DvsEvent};
 use predator_sensor::{SyntheticParams, SyntheticSource};
 use serde_json::{json, Value};
 
@@ -87,17 +87,7 @@ impl Rate {
 }
 
 fn new_input() -> Box<CnnInput> {
-    Box::new(CnnInput {
-        stamp: Default::default(),
-        first_t_us: 0,
-        last_t_us: 0,
-        event_count: 0,
-        filtered_events: 0,
-        side: 0,
-        origin: 0,
-        reserved: [0; 5],
-        values: [0.0; CNN_MAX_SIDE * CNN_MAX_SIDE],
-    })
+    Box::default()
 }
 
 /// The whole stream through one `push_events` call of a fresh accumulator, each frame written

@@ -39,17 +39,7 @@ pub(crate) struct FrameAssembler {
 
 /// A zeroed frame on the heap.
 fn new_frame() -> Box<ApsFrame> {
-    Box::new(ApsFrame {
-        stamp: Stamp::default(),
-        frame_start_t_us: 0,
-        frame_end_t_us: 0,
-        exposure_start_t_us: 0,
-        exposure_end_t_us: 0,
-        width: 0,
-        height: 0,
-        reserved: 0,
-        pixels: [0; APS_MAX_PIXELS],
-    })
+    Box::default()
 }
 
 impl FrameAssembler {

@@ -293,17 +293,7 @@ fn decode_events(bytes: &[u8], width: u16, height: u16, out: &mut Packet, stats:
 
 /// A zeroed frame on the heap.
 pub(crate) fn new_frame() -> Box<ApsFrame> {
-    Box::new(ApsFrame {
-        stamp: Stamp::default(),
-        frame_start_t_us: 0,
-        frame_end_t_us: 0,
-        exposure_start_t_us: 0,
-        exposure_end_t_us: 0,
-        width: 0,
-        height: 0,
-        reserved: 0,
-        pixels: [0; APS_MAX_PIXELS],
-    })
+    Box::default()
 }
 
 /// Decodes one DV frame into an [`ApsFrame`] (rows flipped to jAER's bottom-up order, values
