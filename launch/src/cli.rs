@@ -41,6 +41,9 @@ pub enum RecordingCommand {
         /// Seed of the scene.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// APS frames per second of recording time (0: events only).
+        #[arg(long, value_name = "HZ", default_value_t = 0.0)]
+        aps_hz: f64,
     },
 }
 

@@ -126,11 +126,19 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
             cli::RecordingCommand::Info { file, json } => {
                 command::recording::print_info(&file, json)
             }
-            cli::RecordingCommand::Synth { out, seconds, seed } => {
+            cli::RecordingCommand::Synth {
+                out,
+                seconds,
+                seed,
+                aps_hz,
+            } => {
                 if !(seconds.is_finite() && seconds > 0.0) {
                     bail!("--seconds must be positive");
                 }
-                command::recording::synth(&out, seconds, seed)
+                if !(aps_hz.is_finite() && (0.0..=1000.0).contains(&aps_hz)) {
+                    bail!("--aps-hz must be in 0..=1000");
+                }
+                command::recording::synth(&out, seconds, seed, aps_hz)
             }
         },
         Command::Stages => {

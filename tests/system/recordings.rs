@@ -6,6 +6,10 @@ use std::collections::HashMap;
 use crate::harness::*;
 
 fn synth(s: &Scratch, seconds: &str) -> std::path::PathBuf {
+    synth_with(s, seconds, "0")
+}
+
+fn synth_with(s: &Scratch, seconds: &str, aps_hz: &str) -> std::path::PathBuf {
     let path = s.dir.join("scene.aedat");
     let out = run(&[
         "recording",
@@ -13,6 +17,8 @@ fn synth(s: &Scratch, seconds: &str) -> std::path::PathBuf {
         path.to_str().unwrap(),
         "--seconds",
         seconds,
+        "--aps-hz",
+        aps_hz,
     ]);
     assert!(
         out.status.success(),
@@ -292,4 +298,46 @@ fn an_aedat4_recording_from_dv_processing_is_inspected_and_replayed() {
         batches.iter().all(|b| b["width"] == info["width"]),
         "{batches:?}"
     );
+}
+
+#[test]
+fn aps_frames_of_a_recording_become_the_same_cnn_inputs_live_and_offline() {
+    let s = Scratch::new("aps");
+    let path = synth_with(&s, "3", "20");
+    let out = run(&["frames", path.to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let offline: HashMap<i64, serde_json::Value> = json_lines(&out.stdout)
+        .into_iter()
+        .filter(|l| l["origin"] == "aps")
+        .map(|l| (l["first_t_us"].as_i64().unwrap(), l))
+        .collect();
+    assert!(offline.len() >= 50, "{} APS inputs offline", offline.len());
+
+    let cfg = s.write("replay.toml", &replay_config(&path));
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["sensor", "accumulator"]);
+    let live: Vec<_> = probe(&s.name, "cnn/input", 40)
+        .into_iter()
+        .filter(|i| i["origin"] == "aps")
+        .collect();
+    assert!(
+        live.len() >= 3,
+        "{} APS inputs among 40 live ones",
+        live.len()
+    );
+    for input in &live {
+        let first = input["first_t_us"].as_i64().unwrap();
+        let twin = offline
+            .get(&first)
+            .unwrap_or_else(|| panic!("no offline APS input at {first} µs"));
+        assert_eq!(
+            input["values"], twin["values"],
+            "APS input at {first} µs differs"
+        );
+        assert_eq!(input["last_t_us"], twin["last_t_us"]);
+    }
 }

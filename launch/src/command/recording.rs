@@ -170,9 +170,37 @@ pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `predator recording synth OUT`: the synthetic scene as an AEDAT 2.0 recording, with its
+/// Grey levels of a synthetic APS frame, in ADC counts (10 bits).
+const APS_BACKGROUND: u16 = 600;
+const APS_PREY: u16 = 150;
+
+/// The synthetic scene as an APS frame at `t_us`: a grey floor with a gentle vertical gradient and
+/// the prey's box, dark (jAER coordinates, row 0 at the bottom).
+fn aps_frame(source: &SyntheticSource, t_us: i64) -> Box<predator_messages::ApsFrame> {
+    let (w, h) = (source.width(), source.height());
+    let b = source.target_at(t_us);
+    let mut f = Box::<predator_messages::ApsFrame>::default();
+    f.width = w;
+    f.height = h;
+    // Readout and exposure times in the order a global-shutter DAVIS has them.
+    f.frame_start_t_us = t_us - 8_000;
+    f.exposure_start_t_us = t_us - 7_000;
+    f.exposure_end_t_us = t_us - 2_000;
+    f.frame_end_t_us = t_us;
+    for y in 0..h {
+        for x in 0..w {
+            let inside = (f32::from(x) - b.x).abs() <= b.width / 2.0
+                && (f32::from(y) - b.y).abs() <= b.height / 2.0;
+            f.pixels[usize::from(y) * usize::from(w) + usize::from(x)] =
+                if inside { APS_PREY } else { APS_BACKGROUND + y };
+        }
+    }
+    f
+}
+
+/// `predator recording synth OUT`: the synthetic scene (with APS frames at `aps_hz`, 0 for none) as an AEDAT 2.0 recording, with its
 /// ground truth as a TargetLabeler file beside it (`<stem>-targets.txt`), as PRED18 ships data.
-pub fn synth(out: &Path, seconds: f64, seed: u64) -> anyhow::Result<()> {
+pub fn synth(out: &Path, seconds: f64, seed: u64, aps_hz: f64) -> anyhow::Result<()> {
     let params = SyntheticParams {
         seed,
         duration_s: seconds,
@@ -186,9 +214,18 @@ pub fn synth(out: &Path, seconds: f64, seed: u64) -> anyhow::Result<()> {
     let mut labels = Vec::new();
     let mut next_label_us = 0;
     let mut events = 0u64;
+    let aps_period_us = (aps_hz > 0.0).then(|| (1e6 / aps_hz).round() as i64);
+    let mut next_frame_us = aps_period_us.unwrap_or(i64::MAX);
+    let mut frames = 0u64;
     while let Some(info) = source.next_batch(&mut batch) {
         writer.write_events(&batch)?;
         events += batch.len() as u64;
+        // An APS frame once its readout has ended, between the events around it.
+        while next_frame_us <= info.last_t_us {
+            writer.write_frame(&aps_frame(&source, next_frame_us))?;
+            frames += 1;
+            next_frame_us += aps_period_us.unwrap_or(i64::MAX);
+        }
         // A label every 10 ms of recording time, as a person with jAER's TargetLabeler would.
         while next_label_us <= info.last_t_us {
             let b = source.target_at(next_label_us);
@@ -216,7 +253,7 @@ pub fn synth(out: &Path, seconds: f64, seed: u64) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create {}", label_path.display()))?;
     write_labels(f, &labels)?;
     eprintln!(
-        "wrote {} ({events} events, {seconds} s) and {} ({} labels)",
+        "wrote {} ({events} events, {frames} APS frames, {seconds} s) and {} ({} labels)",
         out.display(),
         label_path.display(),
         labels.len()
