@@ -185,11 +185,27 @@ impl<R: Read> Aedat2Reader<R> {
             return Ok(false);
         }
         let max_items = max_events.max(1);
-        for _ in 0..MAX_RECORDS_PER_CALL {
+        let mut records = 0;
+        while records < MAX_RECORDS_PER_CALL {
             let have = self.input.fill(8).map_err(|source| Aedat2Error::Io {
                 offset: self.input.offset(),
                 source,
             })?;
+            // Fast path: the run of plain DVS events the buffer holds, decoded in one tight loop
+            // (the common case by far); anything else goes through `decode` one record at a time.
+            if self.imu.is_none() {
+                let room = (max_items - out.items()).min(MAX_RECORDS_PER_CALL - records);
+                let used = self.fast_dvs(room, out);
+                if used > 0 {
+                    records += used;
+                    self.stats.bytes_read = self.input.offset();
+                    if out.items() >= max_items {
+                        break;
+                    }
+                    continue;
+                }
+            }
+            records += 1;
             let Some(record) = self.input.take_record() else {
                 self.finish();
                 if have > 0 {
@@ -217,6 +233,39 @@ impl<R: Read> Aedat2Reader<R> {
             }
         }
         Ok(true)
+    }
+
+    /// Decodes up to `room` consecutive plain DVS event records (no APS, IMU or special word)
+    /// from the buffered input into `out`; returns how many records it consumed.
+    fn fast_dvs(&mut self, room: usize, out: &mut Packet) -> usize {
+        let (width, height) = (self.header.width, self.header.height);
+        let available = self.input.available();
+        let records = (available.len() / 8).min(room);
+        let mut used = 0;
+        for record in available[..records * 8].chunks_exact(8) {
+            let addr = u32::from_be_bytes([record[0], record[1], record[2], record[3]]);
+            if addr & (APS_FLAG | SPECIAL_BIT) != 0 {
+                break;
+            }
+            let ts = i32::from_be_bytes([record[4], record[5], record[6], record[7]]);
+            let t = self.clock.unwrap(ts, &mut self.stats);
+            let (raw_x, raw_y) = (address::raw_x(addr), address::raw_y(addr));
+            if raw_x >= width || raw_y >= height {
+                self.stats.skipped.dvs_out_of_range += 1;
+            } else {
+                out.events.push(DvsEvent::new(
+                    t,
+                    width - 1 - raw_x,
+                    raw_y,
+                    addr & POLARITY_BIT != 0,
+                ));
+                self.stats.dvs_events += 1;
+            }
+            used += 1;
+        }
+        self.stats.records += used as u64;
+        self.input.consume(used * 8);
+        used
     }
 
     /// Ends the body: drops what is in progress.
