@@ -54,6 +54,7 @@ fn check_sensor(de: toml::de::Deserializer<'_>, base: &Path) -> Result<String, P
             let parameter = match &e {
                 predator_sensor::SensorError::Synthetic(s) => synthetic_param(s),
                 predator_sensor::SensorError::Replay(r) => r.parameter(),
+                predator_sensor::SensorError::DvTcp(d) => d.parameter(),
                 #[allow(unreachable_patterns)] // SensorError is #[non_exhaustive]
                 _ => "source",
             };
@@ -84,7 +85,7 @@ fn check_accumulator(de: toml::de::Deserializer<'_>, _base: &Path) -> Result<Str
 pub const STAGES: &[BuiltinStage] = &[
     BuiltinStage {
         name: "sensor",
-        about: "produces DVS event batches and APS frames (source = \"synthetic\" or \"aedat\")",
+        about: "produces DVS event batches and APS frames (source = \"synthetic\", \"aedat\" or \"dv_tcp\")",
         check_params: check_sensor,
         run: |params| Ok(predator_sensor::node::run(params)?),
     },

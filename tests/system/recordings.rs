@@ -341,3 +341,60 @@ fn aps_frames_of_a_recording_become_the_same_cnn_inputs_live_and_offline() {
         assert_eq!(input["last_t_us"], twin["last_t_us"]);
     }
 }
+
+#[test]
+fn a_live_dv_stream_flows_through_the_sensor_across_a_server_restart() {
+    let Some(python) = peer_python() else { return };
+    let s = Scratch::new("dvtcp");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../nodes/sensor/tests/py/serve_dv_stream.py");
+    let mut server = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(s.dir.join("served.json"))
+        .arg(port.to_string())
+        .args(["--rounds", "2", "--events", "20000", "--gap-s", "0.5"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let cfg = format!(
+        r#"
+name = "unused"
+[nodes.sensor]
+stage = "sensor"
+[nodes.sensor.params]
+source = "dv_tcp"
+events = "127.0.0.1:{port}"
+[nodes.accumulator]
+stage = "accumulator"
+"#
+    );
+    let cfg = s.write("live.toml", &cfg);
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["sensor", "accumulator"]);
+    // Both rounds come through the same sensor process (it reconnects by itself): each round is
+    // 20000 events in 1 ms batches, about 200. (The test server sends a round in one burst, so
+    // newest-wins downstream keeps only what the accumulator's buffer holds; a camera sends at
+    // its own pace.)
+    let st = wait_for("the sensor to publish both rounds", || {
+        status(&s.name).filter(|st| {
+            node(st, "sensor").unwrap()["samples_out"]
+                .as_u64()
+                .unwrap_or(0)
+                >= 300
+        })
+    });
+    assert_eq!(node(&st, "sensor").unwrap()["restarts"], 0);
+    assert!(
+        node(&st, "accumulator").unwrap()["samples_in"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
+    let _ = server.kill();
+    let _ = server.wait();
+}

@@ -6,7 +6,7 @@
 //! field of view (a function of its parameters and seed alone, never of the wall clock), and
 //! [`replay`] of recordings in AEDAT 2.0 ([`aedat2`], jAER, as PRED18 ships them, with
 //! TargetLabeler ground truth in [`labels`]), 3.1 ([`aedat3`]) and 4.0 ([`aedat4`]), opened by
-//! [`recording::Recording`]. DV network streams are to come as a further [`SourceParams`] variant.
+//! [`recording::Recording`]. A live camera comes through DV network streams ([`dvnet`], [`live`]).
 //!
 //! A launch config chooses the source with a `source` key next to that source's own fields, each
 //! of which has a default; a misspelt field is an error, not silently ignored:
@@ -22,11 +22,14 @@
 pub mod aedat2;
 pub mod aedat3;
 pub mod aedat4;
+pub mod dvnet;
 pub mod labels;
+pub mod live;
 pub mod recording;
 pub mod replay;
 pub mod synthetic;
 
+pub use live::{DvTcpError, DvTcpParams};
 pub use replay::{ReplayError, ReplayParams};
 pub use synthetic::{BatchInfo, SyntheticError, SyntheticParams, SyntheticSource, TargetBox};
 
@@ -50,6 +53,7 @@ impl SensorParams {
         match &mut self.source {
             SourceParams::Synthetic(params) => Ok(params.validate()?),
             SourceParams::Aedat(params) => Ok(params.resolve(base)?),
+            SourceParams::DvTcp(params) => Ok(params.validate()?),
         }
     }
 }
@@ -62,8 +66,10 @@ impl SensorParams {
 pub enum SourceParams {
     /// The deterministic synthetic scene ([`SyntheticSource`]).
     Synthetic(SyntheticParams),
-    /// A replayed AEDAT 2.0 recording ([`ReplayParams`]).
+    /// A replayed recording, AEDAT 2.0, 3.1 or 4.0 ([`ReplayParams`]).
     Aedat(ReplayParams),
+    /// A live camera through DV network streams ([`DvTcpParams`]).
+    DvTcp(DvTcpParams),
 }
 
 impl Default for SourceParams {
@@ -82,6 +88,9 @@ pub enum SensorError {
     /// The replay's parameters are out of range, or its recording is missing.
     #[error(transparent)]
     Replay(#[from] ReplayError),
+    /// The live source's parameters are out of range.
+    #[error(transparent)]
+    DvTcp(#[from] DvTcpError),
 }
 pub mod node;
 pub mod pacing;

@@ -40,7 +40,112 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
             let frames = node.output::<ApsFrame>(topic::APS_FRAMES)?;
             run_replay(&node, &events, &frames, &truth, &p)
         }
+        SourceParams::DvTcp(p) => {
+            let frames = node.output::<ApsFrame>(topic::APS_FRAMES)?;
+            run_live(&node, &events, &frames, &p)
+        }
     }
+}
+
+/// How long one read of a live stream may block in a tick.
+const LIVE_READ: Duration = Duration::from_millis(1);
+/// Packets taken from one live stream per tick.
+const LIVE_PACKETS_PER_TICK: usize = 64;
+
+/// Logs what a live connection did; true when `out` holds a packet.
+fn live_status(what: &str, status: Result<crate::dvnet::Status, crate::dvnet::DvNetError>) -> bool {
+    use crate::dvnet::Status;
+    match status {
+        Ok(Status::Packet) => true,
+        Ok(Status::Connected { connects }) => {
+            tracing::info!(stream = what, connects, "connected to the DV stream");
+            false
+        }
+        Ok(Status::Disconnected {
+            error,
+            retry_in,
+            failures,
+        }) => {
+            if failures <= 1 {
+                tracing::warn!(stream = what, %error, ?retry_in, "DV stream unavailable; retrying");
+            } else {
+                tracing::debug!(stream = what, %error, ?retry_in, failures, "still unavailable");
+            }
+            false
+        }
+        Err(error) => {
+            // A malformed packet: skipped, the connection goes on.
+            tracing::warn!(stream = what, %error, "DV packet skipped");
+            false
+        }
+        Ok(_) => false,
+    }
+}
+
+fn run_live(
+    node: &StageNode<ipc::Service>,
+    events_out: &EventOutput<ipc::Service>,
+    frames_out: &Output<ipc::Service, ApsFrame>,
+    p: &crate::DvTcpParams,
+) -> Result<(), RuntimeError> {
+    use crate::dvnet::{Backoff, DvNetOptions, Reconnecting};
+    let (events_addr, frames_addr) = p
+        .addresses()
+        .map_err(|e| RuntimeError::Stage(e.to_string()))?;
+    // Short connection timeouts: a connection attempt blocks the loop, and SIGTERM must be
+    // served well within the launcher's stop timeout.
+    let options = DvNetOptions {
+        connect_timeout: Duration::from_millis(p.connect_timeout_ms),
+        header_timeout: Duration::from_millis(500),
+        ..DvNetOptions::default()
+    };
+    let backoff = Backoff {
+        initial: Duration::from_millis(p.reconnect_initial_ms),
+        max: Duration::from_millis(p.reconnect_max_ms),
+    };
+    let mut events_in = Reconnecting::new(events_addr, options, backoff);
+    let mut frames_in = frames_addr.map(|a| Reconnecting::new(a, options, backoff));
+    tracing::info!(events = %events_addr, frames = ?frames_addr, "live DV source");
+    let limits = BatchLimits {
+        max_events: p.max_events_per_batch,
+        max_span_us: (p.max_batch_span_ms * 1000.0).round() as i64,
+    };
+    let mut packet = Packet::default();
+    node.run(&[], Some(REPLAY_TICK), |wake| {
+        if wake != Wake::Tick {
+            return Ok(Flow::Continue);
+        }
+        for _ in 0..LIVE_PACKETS_PER_TICK {
+            if !live_status("events", events_in.next_packet(&mut packet, LIVE_READ)) {
+                break;
+            }
+            let (width, height) = events_in
+                .header()
+                .and_then(|h| h.first_of(crate::aedat4::StreamKind::Events))
+                .and_then(|s| s.size)
+                .unwrap_or((0, 0));
+            for batch in batches(&packet.events, limits) {
+                let (first, last) = (&batch[0], &batch[batch.len() - 1]);
+                events_out.publish(
+                    header(first, last, width, height),
+                    &origin(last.t_us),
+                    batch,
+                )?;
+            }
+        }
+        if let Some(frames_in) = frames_in.as_mut() {
+            for _ in 0..LIVE_PACKETS_PER_TICK {
+                if !live_status("frames", frames_in.next_packet(&mut packet, LIVE_READ)) {
+                    break;
+                }
+                for frame in &packet.frames {
+                    frames_out.publish(&origin(frame.frame_end_t_us), |out| *out = **frame)?;
+                }
+            }
+        }
+        Ok(Flow::Continue)
+    })?;
+    Ok(())
 }
 
 /// How often the synthetic source publishes its ground truth, in µs of sensor time.

@@ -128,7 +128,18 @@ pub(crate) fn parse_header<R: Read>(
     if magic != MAGIC_LINE {
         return Err(magic_error(magic));
     }
-    let offset = MAGIC_LINE.len() as u64;
+    parse_io_header(input, MAGIC_LINE.len() as u64, max_header_bytes)
+}
+
+/// Reads the size-prefixed IOHeader FlatBuffer and its XML that start at byte `offset` of the
+/// input (after the magic line in a file; at 0 in a DV network stream, which has no magic
+/// line), leaving `input` at the first packet.
+pub(crate) fn parse_io_header<R: Read>(
+    input: &mut R,
+    offset: u64,
+    max_header_bytes: u64,
+) -> Result<Aedat4Header, Aedat4Error> {
+    let io = |offset| move |source| Aedat4Error::Io { offset, source };
     let mut size = [0u8; 4];
     let got = read_full(input, &mut size).map_err(io(offset))?;
     if got < 4 {

@@ -10,7 +10,7 @@ use super::*;
 use crate::aedat2::{ImuSample, Packet, SpecialEvent};
 
 /// An IOHeader FlatBuffer (size-prefixed, identifier `IOHE`).
-pub(super) fn io_header(compression: i32, table: i64, xml: &str) -> Vec<u8> {
+pub(crate) fn io_header(compression: i32, table: i64, xml: &str) -> Vec<u8> {
     let mut b = FlatBufferBuilder::new();
     let info = b.create_string(xml);
     let start = b.start_table();
@@ -23,10 +23,10 @@ pub(super) fn io_header(compression: i32, table: i64, xml: &str) -> Vec<u8> {
 }
 
 /// A stream of a test file: id, type identifier, size.
-pub(super) type StreamSpec = (i32, &'static str, Option<(u16, u16)>);
+pub(crate) type StreamSpec = (i32, &'static str, Option<(u16, u16)>);
 
 /// DV's stream XML for `streams`.
-pub(super) fn stream_xml(streams: &[StreamSpec]) -> String {
+pub(crate) fn stream_xml(streams: &[StreamSpec]) -> String {
     let mut xml =
         String::from("<dv version=\"2.0\">\n<node name=\"outInfo\" path=\"/outInfo/\">\n");
     for (id, type_id, size) in streams {
@@ -54,7 +54,7 @@ fn finish<T>(mut b: FlatBufferBuilder, root: WIPOffset<T>, ident: &str) -> Vec<u
 }
 
 /// An `EventPacket` of `(t, x, y, on)` in DV coordinates.
-pub(super) fn events_fb(events: &[(i64, i16, i16, bool)]) -> Vec<u8> {
+pub(crate) fn events_fb(events: &[(i64, i16, i16, bool)]) -> Vec<u8> {
     let mut b = FlatBufferBuilder::new();
     // A vector of 16-byte structs: aligned and filled as 2n u64 words, pushed back to front,
     // then closed with its element count n.
@@ -132,7 +132,7 @@ pub(super) fn triggers_fb(triggers: &[(i64, i8)]) -> Vec<u8> {
 }
 
 /// `content` compressed as `compression` says.
-pub(super) fn compress(compression: Compression, content: &[u8]) -> Vec<u8> {
+pub(crate) fn compress(compression: Compression, content: &[u8]) -> Vec<u8> {
     match compression {
         Compression::None => content.to_vec(),
         Compression::Lz4 | Compression::Lz4High => {
