@@ -181,7 +181,7 @@ fn the_shipped_replay_config_checks_once_its_recording_exists() {
     let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config");
     let config_dir = s.dir.join("config");
     std::fs::create_dir_all(&config_dir).unwrap();
-    for f in ["replay.toml", "iceoryx2.toml", "sim.toml"] {
+    for f in ["replay.toml", "iceoryx2.toml", "sim.toml", "robot.toml"] {
         std::fs::copy(shipped.join(f), config_dir.join(f)).unwrap();
     }
     let replay = config_dir.join("replay.toml");
@@ -199,7 +199,7 @@ fn the_shipped_replay_config_checks_once_its_recording_exists() {
     ])
     .status
     .success());
-    for f in ["replay.toml", "sim.toml"] {
+    for f in ["replay.toml", "sim.toml", "robot.toml"] {
         let out = run(&["check", config_dir.join(f).to_str().unwrap()]);
         assert!(
             out.status.success(),
