@@ -8,6 +8,7 @@ mod common;
 
 use std::ops::ControlFlow;
 
+use common::int;
 use predator_messages::DvsEvent;
 use predator_sensor::aedat2::{ImuSample, Packet, SpecialEvent};
 use predator_sensor::aedat4::{Aedat4Reader, Compression, ParallelOptions, StreamKind};
@@ -25,10 +26,6 @@ struct Expected {
     triggers: Vec<SpecialEvent>,
 }
 
-fn int(v: &Value) -> i64 {
-    v.as_i64().expect("an integer")
-}
-
 fn float(v: &Value) -> f32 {
     v.as_f64().expect("a number") as f32
 }
@@ -36,38 +33,8 @@ fn float(v: &Value) -> f32 {
 fn expected(json: &Value) -> Expected {
     let width = int(&json["width"]) as u16;
     let height = int(&json["height"]) as u16;
-    let events = json["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| {
-            let (t, x, y, on) = (int(&e[0]), int(&e[1]), int(&e[2]), int(&e[3]));
-            DvsEvent::new(t, x as u16, height - 1 - y as u16, on != 0)
-        })
-        .collect();
-    let frames = json["frames"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|f| {
-            let (w, h) = (int(&f["width"]) as usize, int(&f["height"]) as usize);
-            let dv: Vec<u16> = f["pixels"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|p| int(p) as u16)
-                .collect();
-            let mut jaer = vec![0; w * h];
-            for row in 0..h {
-                for x in 0..w {
-                    jaer[row * w + x] = dv[(h - 1 - row) * w + x] << 2;
-                }
-            }
-            let start = int(&f["timestamp"]);
-            let end = start + int(&f["exposure"]);
-            ([start, start, end, end], w as u16, h as u16, jaer)
-        })
-        .collect();
+    let events = common::dv_events(&json["events"], height);
+    let frames = common::dv_frames(&json["frames"]);
     let imu = json["imu"]
         .as_array()
         .unwrap()

@@ -15,6 +15,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{self, Receiver};
 use std::time::{Duration, Instant};
 
+use common::{int, FrameData};
 use predator_messages::DvsEvent;
 use predator_sensor::aedat2::Packet;
 use predator_sensor::aedat4::{Compression, StreamKind};
@@ -25,10 +26,6 @@ use serde_json::Value;
 
 /// Longest a test waits for anything.
 const DEADLINE: Duration = Duration::from_secs(60);
-
-/// A frame as compared: times (frame start, exposure start, exposure end, frame end), width,
-/// height, pixels in jAER order on the 10-bit scale.
-type FrameData = ([i64; 4], u16, u16, Vec<u16>);
 
 /// A free loopback port: bound to port 0, then released for the script to bind.
 fn free_port() -> u16 {
@@ -100,46 +97,12 @@ impl Drop for Server {
     }
 }
 
-fn int(v: &Value) -> i64 {
-    v.as_i64().expect("an integer")
-}
-
 /// The events and frames of one round of the script's JSON, in jAER's conventions.
 fn expected(json: &Value, round: usize) -> (Vec<DvsEvent>, Vec<FrameData>) {
     let height = int(&json["height"]) as u16;
     let round = &json["rounds"][round];
-    let events = round["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| {
-            let (t, x, y, on) = (int(&e[0]), int(&e[1]), int(&e[2]), int(&e[3]));
-            DvsEvent::new(t, x as u16, height - 1 - y as u16, on != 0)
-        })
-        .collect();
-    let frames = round["frames"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|f| {
-            let (w, h) = (int(&f["width"]) as usize, int(&f["height"]) as usize);
-            let dv: Vec<u16> = f["pixels"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|p| int(p) as u16)
-                .collect();
-            let mut jaer = vec![0; w * h];
-            for row in 0..h {
-                for x in 0..w {
-                    jaer[row * w + x] = dv[(h - 1 - row) * w + x] << 2;
-                }
-            }
-            let start = int(&f["timestamp"]);
-            let end = start + int(&f["exposure"]);
-            ([start, start, end, end], w as u16, h as u16, jaer)
-        })
-        .collect();
+    let events = common::dv_events(&round["events"], height);
+    let frames = common::dv_frames(&round["frames"]);
     (events, frames)
 }
 

@@ -79,3 +79,52 @@ pub fn run_script(python: &Path, script: &Path, args: &[&str]) {
         String::from_utf8_lossy(&output.stderr)
     );
 }
+
+/// Frame times (start of frame, start of exposure, end of exposure, end of frame), size and
+/// pixels in jAER's conventions, as a test expects to read them.
+pub type FrameData = ([i64; 4], u16, u16, Vec<u16>);
+
+/// An integer of the scripts' JSON.
+pub fn int(v: &serde_json::Value) -> i64 {
+    v.as_i64().expect("an integer")
+}
+
+/// The scripts' events (DV's conventions: `[t, x, y, on]`, origin top-left) as predator reads
+/// them (jAER's: origin lower-left) on a sensor `height` rows high.
+pub fn dv_events(json: &serde_json::Value, height: u16) -> Vec<predator_messages::DvsEvent> {
+    json.as_array()
+        .expect("an array of events")
+        .iter()
+        .map(|e| {
+            let (t, x, y, on) = (int(&e[0]), int(&e[1]), int(&e[2]), int(&e[3]));
+            predator_messages::DvsEvent::new(t, x as u16, height - 1 - y as u16, on != 0)
+        })
+        .collect()
+}
+
+/// The scripts' 8-bit frames (rows from the top) as predator reads them: rows from the bottom,
+/// values << 2, times from the timestamp and exposure.
+pub fn dv_frames(json: &serde_json::Value) -> Vec<FrameData> {
+    json.as_array()
+        .expect("an array of frames")
+        .iter()
+        .map(|f| {
+            let (w, h) = (int(&f["width"]) as usize, int(&f["height"]) as usize);
+            let dv: Vec<u16> = f["pixels"]
+                .as_array()
+                .expect("pixels")
+                .iter()
+                .map(|p| int(p) as u16)
+                .collect();
+            let mut jaer = vec![0; w * h];
+            for row in 0..h {
+                for x in 0..w {
+                    jaer[row * w + x] = dv[(h - 1 - row) * w + x] << 2;
+                }
+            }
+            let start = int(&f["timestamp"]);
+            let end = start + int(&f["exposure"]);
+            ([start, start, end, end], w as u16, h as u16, jaer)
+        })
+        .collect()
+}
