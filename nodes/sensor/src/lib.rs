@@ -28,6 +28,8 @@ pub mod live;
 pub mod recording;
 pub mod replay;
 pub mod synthetic;
+#[cfg(test)]
+mod test_support;
 
 pub use live::{DvTcpError, DvTcpParams};
 pub use replay::{ReplayError, ReplayParams};

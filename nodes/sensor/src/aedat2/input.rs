@@ -87,25 +87,7 @@ impl<R: Read> Input<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Hands out at most 3 bytes per read, with an interruption before each.
-    struct Dribble<'a> {
-        data: &'a [u8],
-        interrupt: bool,
-    }
-
-    impl Read for Dribble<'_> {
-        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-            self.interrupt = !self.interrupt;
-            if self.interrupt {
-                return Err(ErrorKind::Interrupted.into());
-            }
-            let n = buf.len().min(3).min(self.data.len());
-            buf[..n].copy_from_slice(&self.data[..n]);
-            self.data = &self.data[n..];
-            Ok(n)
-        }
-    }
+    use crate::test_support::Dribble;
 
     #[test]
     fn look_ahead_grows_and_records_follow() {

@@ -1,5 +1,6 @@
 //! Round trips through the writer, packet limits, and garbage that must never panic.
 
+use crate::test_support::Rng;
 use std::io::{self, Read};
 
 use predator_messages::{ApsFrame, DvsEvent, Stamp, APS_MAX_PIXELS};
@@ -362,18 +363,6 @@ fn the_writer_refuses_what_it_cannot_write() {
         0,
         "nothing of a refused item is written"
     );
-}
-
-/// A small deterministic generator (xorshift64*).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
 }
 
 /// Drains any bytes as a reader would, checking what comes out.

@@ -3,22 +3,7 @@
 use super::tests::{header, sample_file, DAVIS240};
 use super::*;
 use crate::aedat2::Packet;
-
-/// A tiny deterministic generator (xorshift64*).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
+use crate::test_support::Rng;
 
 /// Reads `bytes` as far as it goes; it must not panic.
 fn survive(bytes: &[u8]) {

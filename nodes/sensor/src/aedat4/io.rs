@@ -28,25 +28,7 @@ pub(crate) fn read_up_to<R: Read>(input: &mut R, n: u64, out: &mut Vec<u8>) -> i
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Hands out at most 3 bytes per read, with an interruption before each.
-    struct Dribble<'a> {
-        data: &'a [u8],
-        interrupt: bool,
-    }
-
-    impl Read for Dribble<'_> {
-        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-            self.interrupt = !self.interrupt;
-            if self.interrupt {
-                return Err(ErrorKind::Interrupted.into());
-            }
-            let n = buf.len().min(3).min(self.data.len());
-            buf[..n].copy_from_slice(&self.data[..n]);
-            self.data = &self.data[n..];
-            Ok(n)
-        }
-    }
+    use crate::test_support::Dribble;
 
     #[test]
     fn short_reads_and_interruptions_are_retried() {

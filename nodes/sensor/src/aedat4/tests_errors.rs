@@ -5,6 +5,7 @@ use super::tests::{
 };
 use super::*;
 use crate::aedat2::Packet;
+use crate::test_support::Rng;
 
 /// The error `Aedat4Reader::new` gives for `bytes`.
 fn open_error(bytes: &[u8]) -> Aedat4Error {
@@ -350,22 +351,6 @@ fn decompression_errors_and_limits() {
             ),
             "{errors:?}"
         );
-    }
-}
-
-/// A tiny deterministic generator (xorshift64*).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
     }
 }
 
