@@ -1,0 +1,465 @@
+//! The extractor's parameters and their validation.
+
+use serde::{Deserialize, Serialize};
+
+/// Smallest `r` and `kappa`: below it the analog values leave any useful scale (and `kappa`
+/// could push the distance past `f32`).
+pub const MIN_SCALE: f64 = 1e-6;
+
+/// Largest `r` and `kappa`.
+pub const MAX_SCALE: f64 = 1e6;
+
+/// Largest time parameter in ms (one day), as the other stages.
+pub const MAX_TIME_MS: f64 = 86_400_000.0;
+
+/// Smallest `filter_reset_gap_ms`: one microsecond, the sensor's timestamp tick.
+pub const MIN_GAP_MS: f64 = 0.001;
+
+/// Smallest quantisation step, in degrees for the angle and metres for the distance (so that
+/// `value / step` stays far from `f64` overflow).
+pub const MIN_STEP: f64 = 1e-6;
+
+/// Largest `angle_step_deg`: the whole `0..=180` range in one step.
+pub const MAX_ANGLE_STEP_DEG: f64 = 180.0;
+
+/// Largest `distance_step_m`.
+pub const MAX_DISTANCE_STEP_M: f64 = 1e6;
+
+/// Parameters of the position extractor stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExtractorParams {
+    /// The paper's `r`, divisor of the "no prey" output in `dY = mean(C:*) - o(N) / r`
+    /// (dimensionless); `1e-6..=1e6`. Default 3.0: `o(N) / 3` has the scale of a mean of three
+    /// outputs, so `dY = (sum(C:*) - o(N)) / 3` weighs the centre classes together against N
+    /// one for one.
+    pub r: f64,
+    /// The paper's `kappa`, in 1/m: `|p| = (s(S) + s(M)/2 + s(XL)/3) / kappa`, with `s` the
+    /// mean of one size over L, C, R; `1e-6..=1e6`. Default 0.1, which puts a certain small prey
+    /// (one S output at 1, so `s(S) = 1/3`) at 3.33 m, a certain medium one at 1.67 m and a
+    /// certain extra-large one at 1.11 m: the paper's `1/size` shape scaled to the few metres
+    /// of the arena, where the small class is the prey far away.
+    pub kappa: f64,
+    /// Step of the leaky decision states (jAER `VisualiseSteeringConvNet`), dimensionless, in
+    /// `(0, 1]`; 1 turns the filter off (every state is 0 or 1 after one output, so the filtered
+    /// decision is the argmax). Default 0.5. Any step above 0.5 is no filtering either (after an
+    /// update the argmax's state is at least the step, every other state at most `1 - step`);
+    /// that includes the 0.585 of a saved jAER setting. At 0.5 a winner whose state is full (1,
+    /// as after any output that it won) gives way only to two outputs of another class in a row
+    /// (the tie after the first keeps it): a one-output debounce, the least filtering there is.
+    pub leaky_step: f64,
+    /// Refuse a final decision that goes from centre to "no prey" or back: the prey leaves and
+    /// enters the field of view through a side. Default true.
+    pub constrain_center_none: bool,
+    /// Refuse a final decision that jumps from left to right or back without the centre.
+    /// Default true.
+    pub constrain_left_right: bool,
+    /// After "no prey", accept only the side (L or R) that was the final decision just before
+    /// it: the prey comes back where it left. Default true.
+    pub constrain_resume_side: bool,
+    /// Refuse a size jump between small and extra large without medium (the paper's addition);
+    /// the side still changes. Default true.
+    pub constrain_small_xl: bool,
+    /// Time constant of the first-order low-pass filter on the angle, in ms of sensor time;
+    /// `0..=86_400_000`, 0 = off. Default 100.0: a few CNN outputs at the tens of outputs per
+    /// second of 5k-event frames, for at most about a tenth of a second of lag in the steering.
+    pub angle_tau_ms: f64,
+    /// Time constant of the low-pass filter on the distance, in ms of sensor time;
+    /// `0..=86_400_000`, 0 = off. Default 100.0 (as the angle).
+    pub distance_tau_ms: f64,
+    /// A gap between two filter updates longer than this, in ms of sensor time, re-initialises
+    /// both low-pass filters with the new sample (an old state says nothing about a prey seen
+    /// again after a long absence); `0.001..=86_400_000`, rounded to whole µs. Default 1000.0.
+    pub filter_reset_gap_ms: f64,
+    /// Quantise the published angle and distance (`angle_step_deg`, `distance_step_m`).
+    /// Default false.
+    pub quantize: bool,
+    /// Angle quantisation step in degrees, on a grid through 90 (straight ahead stays
+    /// representable), clamped to `0..=180`; `1e-6..=180`. Default 20.0.
+    pub angle_step_deg: f64,
+    /// Distance quantisation step in metres, on a grid through 0; `1e-6..=1e6`. Default 1.0.
+    pub distance_step_m: f64,
+    /// Publish only when the final side, the final size, the published angle or the published
+    /// distance (or whether there is one) changed, and at least every `keepalive_ms`.
+    /// Default false (publish every output).
+    pub publish_on_change_only: bool,
+    /// With `publish_on_change_only`, publish at least this often, in ms of host time, even
+    /// when nothing changed: the controller takes silence for dead perception;
+    /// `0..=86_400_000`, rounded to whole ns, 0 = every output. Default 50.0.
+    pub keepalive_ms: f64,
+}
+
+impl Default for ExtractorParams {
+    fn default() -> Self {
+        Self {
+            r: 3.0,
+            kappa: 0.1,
+            leaky_step: 0.5,
+            constrain_center_none: true,
+            constrain_left_right: true,
+            constrain_resume_side: true,
+            constrain_small_xl: true,
+            angle_tau_ms: 100.0,
+            distance_tau_ms: 100.0,
+            filter_reset_gap_ms: 1000.0,
+            quantize: false,
+            angle_step_deg: 20.0,
+            distance_step_m: 1.0,
+            publish_on_change_only: false,
+            keepalive_ms: 50.0,
+        }
+    }
+}
+
+/// A parameter out of its allowed range (NaN is out of every range).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ParamsError {
+    /// `r` out of `min..=max`.
+    #[error("r = {value} is not a number in {min}..={max}")]
+    R {
+        /// The value given.
+        value: f64,
+        /// Smallest allowed value.
+        min: f64,
+        /// Largest allowed value.
+        max: f64,
+    },
+    /// `kappa` out of `min..=max`.
+    #[error("kappa = {value} is not a number in {min}..={max} (1/m)")]
+    Kappa {
+        /// The value given, in 1/m.
+        value: f64,
+        /// Smallest allowed value, in 1/m.
+        min: f64,
+        /// Largest allowed value, in 1/m.
+        max: f64,
+    },
+    /// `leaky_step` not in `(0, 1]`.
+    #[error("leaky_step = {value} is not a number in (0, 1]")]
+    LeakyStep {
+        /// The value given.
+        value: f64,
+    },
+    /// `angle_tau_ms` out of `0..=max_ms`.
+    #[error("angle_tau_ms = {value_ms} is not a number in 0..={max_ms}")]
+    AngleTau {
+        /// The value given, in ms.
+        value_ms: f64,
+        /// Largest allowed value, in ms.
+        max_ms: f64,
+    },
+    /// `distance_tau_ms` out of `0..=max_ms`.
+    #[error("distance_tau_ms = {value_ms} is not a number in 0..={max_ms}")]
+    DistanceTau {
+        /// The value given, in ms.
+        value_ms: f64,
+        /// Largest allowed value, in ms.
+        max_ms: f64,
+    },
+    /// `filter_reset_gap_ms` out of `min_ms..=max_ms`.
+    #[error("filter_reset_gap_ms = {value_ms} is not a number in {min_ms}..={max_ms}")]
+    FilterResetGap {
+        /// The value given, in ms.
+        value_ms: f64,
+        /// Smallest allowed value, in ms.
+        min_ms: f64,
+        /// Largest allowed value, in ms.
+        max_ms: f64,
+    },
+    /// `angle_step_deg` out of `min_deg..=max_deg`.
+    #[error("angle_step_deg = {value_deg} is not a number in {min_deg}..={max_deg}")]
+    AngleStep {
+        /// The value given, in degrees.
+        value_deg: f64,
+        /// Smallest allowed value, in degrees.
+        min_deg: f64,
+        /// Largest allowed value, in degrees.
+        max_deg: f64,
+    },
+    /// `distance_step_m` out of `min_m..=max_m`.
+    #[error("distance_step_m = {value_m} is not a number in {min_m}..={max_m}")]
+    DistanceStep {
+        /// The value given, in m.
+        value_m: f64,
+        /// Smallest allowed value, in m.
+        min_m: f64,
+        /// Largest allowed value, in m.
+        max_m: f64,
+    },
+    /// `keepalive_ms` out of `0..=max_ms`.
+    #[error("keepalive_ms = {value_ms} is not a number in 0..={max_ms}")]
+    Keepalive {
+        /// The value given, in ms.
+        value_ms: f64,
+        /// Largest allowed value, in ms.
+        max_ms: f64,
+    },
+}
+
+impl ParamsError {
+    /// The name of the parameter at fault, as it is spelled in a configuration file.
+    pub fn parameter(&self) -> &'static str {
+        match self {
+            Self::R { .. } => "r",
+            Self::Kappa { .. } => "kappa",
+            Self::LeakyStep { .. } => "leaky_step",
+            Self::AngleTau { .. } => "angle_tau_ms",
+            Self::DistanceTau { .. } => "distance_tau_ms",
+            Self::FilterResetGap { .. } => "filter_reset_gap_ms",
+            Self::AngleStep { .. } => "angle_step_deg",
+            Self::DistanceStep { .. } => "distance_step_m",
+            Self::Keepalive { .. } => "keepalive_ms",
+        }
+    }
+}
+
+/// `value` in `min..=max`; false for NaN (`contains` compares).
+fn within(value: f64, min: f64, max: f64) -> bool {
+    (min..=max).contains(&value)
+}
+
+impl ExtractorParams {
+    /// Checks every parameter; the first one out of range is reported.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        if !within(self.r, MIN_SCALE, MAX_SCALE) {
+            return Err(ParamsError::R {
+                value: self.r,
+                min: MIN_SCALE,
+                max: MAX_SCALE,
+            });
+        }
+        if !within(self.kappa, MIN_SCALE, MAX_SCALE) {
+            return Err(ParamsError::Kappa {
+                value: self.kappa,
+                min: MIN_SCALE,
+                max: MAX_SCALE,
+            });
+        }
+        if !(self.leaky_step > 0.0 && self.leaky_step <= 1.0) {
+            return Err(ParamsError::LeakyStep {
+                value: self.leaky_step,
+            });
+        }
+        if !within(self.angle_tau_ms, 0.0, MAX_TIME_MS) {
+            return Err(ParamsError::AngleTau {
+                value_ms: self.angle_tau_ms,
+                max_ms: MAX_TIME_MS,
+            });
+        }
+        if !within(self.distance_tau_ms, 0.0, MAX_TIME_MS) {
+            return Err(ParamsError::DistanceTau {
+                value_ms: self.distance_tau_ms,
+                max_ms: MAX_TIME_MS,
+            });
+        }
+        if !within(self.filter_reset_gap_ms, MIN_GAP_MS, MAX_TIME_MS) {
+            return Err(ParamsError::FilterResetGap {
+                value_ms: self.filter_reset_gap_ms,
+                min_ms: MIN_GAP_MS,
+                max_ms: MAX_TIME_MS,
+            });
+        }
+        if !within(self.angle_step_deg, MIN_STEP, MAX_ANGLE_STEP_DEG) {
+            return Err(ParamsError::AngleStep {
+                value_deg: self.angle_step_deg,
+                min_deg: MIN_STEP,
+                max_deg: MAX_ANGLE_STEP_DEG,
+            });
+        }
+        if !within(self.distance_step_m, MIN_STEP, MAX_DISTANCE_STEP_M) {
+            return Err(ParamsError::DistanceStep {
+                value_m: self.distance_step_m,
+                min_m: MIN_STEP,
+                max_m: MAX_DISTANCE_STEP_M,
+            });
+        }
+        if !within(self.keepalive_ms, 0.0, MAX_TIME_MS) {
+            return Err(ParamsError::Keepalive {
+                value_ms: self.keepalive_ms,
+                max_ms: MAX_TIME_MS,
+            });
+        }
+        Ok(())
+    }
+
+    /// `angle_tau_ms` in µs (not rounded: it only scales an exponent).
+    pub fn angle_tau_us(&self) -> f64 {
+        self.angle_tau_ms * 1000.0
+    }
+
+    /// `distance_tau_ms` in µs (not rounded).
+    pub fn distance_tau_us(&self) -> f64 {
+        self.distance_tau_ms * 1000.0
+    }
+
+    /// `filter_reset_gap_ms` in whole µs, rounded to nearest; only for validated values.
+    pub fn filter_reset_gap_us(&self) -> i64 {
+        (self.filter_reset_gap_ms * 1000.0).round() as i64
+    }
+
+    /// `keepalive_ms` in whole ns, rounded to nearest; only for validated values.
+    pub fn keepalive_ns(&self) -> u64 {
+        (self.keepalive_ms * 1e6).round() as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_documented_ones_and_valid() {
+        let p = ExtractorParams::default();
+        assert_eq!(p.r, 3.0);
+        assert_eq!(p.kappa, 0.1);
+        assert_eq!(p.leaky_step, 0.5);
+        assert!(p.constrain_center_none);
+        assert!(p.constrain_left_right);
+        assert!(p.constrain_resume_side);
+        assert!(p.constrain_small_xl);
+        assert_eq!(p.angle_tau_ms, 100.0);
+        assert_eq!(p.distance_tau_ms, 100.0);
+        assert_eq!(p.filter_reset_gap_ms, 1000.0);
+        assert!(!p.quantize);
+        assert_eq!(p.angle_step_deg, 20.0);
+        assert_eq!(p.distance_step_m, 1.0);
+        assert!(!p.publish_on_change_only);
+        assert_eq!(p.keepalive_ms, 50.0);
+        assert_eq!(p.validate(), Ok(()));
+        assert_eq!(p.angle_tau_us(), 100_000.0);
+        assert_eq!(p.distance_tau_us(), 100_000.0);
+        assert_eq!(p.filter_reset_gap_us(), 1_000_000);
+        assert_eq!(p.keepalive_ns(), 50_000_000);
+    }
+
+    fn err(p: ExtractorParams) -> ParamsError {
+        p.validate().expect_err("must be rejected")
+    }
+
+    #[test]
+    fn each_bad_parameter_has_its_own_error() {
+        let d = ExtractorParams::default;
+        let e = err(ExtractorParams { r: 0.0, ..d() });
+        assert_eq!(
+            e,
+            ParamsError::R {
+                value: 0.0,
+                min: 1e-6,
+                max: 1e6
+            }
+        );
+        assert_eq!(e.parameter(), "r");
+        assert!(e.to_string().starts_with("r = 0 "), "{e}");
+        for bad in [f64::NAN, f64::INFINITY, -1.0, 0.0, 2e6] {
+            let e = err(ExtractorParams { r: bad, ..d() });
+            assert!(matches!(e, ParamsError::R { .. }), "{bad}: {e}");
+            let e = err(ExtractorParams { kappa: bad, ..d() });
+            assert!(matches!(e, ParamsError::Kappa { .. }), "{bad}: {e}");
+            assert_eq!(e.parameter(), "kappa");
+        }
+        for bad in [0.0, -0.1, 1.0001, f64::NAN] {
+            let e = err(ExtractorParams {
+                leaky_step: bad,
+                ..d()
+            });
+            assert!(matches!(e, ParamsError::LeakyStep { .. }), "{bad}");
+            assert_eq!(e.parameter(), "leaky_step");
+        }
+        for bad in [-0.001, f64::NAN, f64::INFINITY, 1e9] {
+            let e = err(ExtractorParams {
+                angle_tau_ms: bad,
+                ..d()
+            });
+            assert_eq!(e.parameter(), "angle_tau_ms", "{bad}");
+            let e = err(ExtractorParams {
+                distance_tau_ms: bad,
+                ..d()
+            });
+            assert_eq!(e.parameter(), "distance_tau_ms", "{bad}");
+            let e = err(ExtractorParams {
+                keepalive_ms: bad,
+                ..d()
+            });
+            assert_eq!(e.parameter(), "keepalive_ms", "{bad}");
+            let e = err(ExtractorParams {
+                filter_reset_gap_ms: bad,
+                ..d()
+            });
+            assert_eq!(e.parameter(), "filter_reset_gap_ms", "{bad}");
+        }
+        let e = err(ExtractorParams {
+            filter_reset_gap_ms: 0.0,
+            ..d()
+        });
+        assert!(matches!(e, ParamsError::FilterResetGap { .. }));
+        for bad in [0.0, 180.5, f64::NAN] {
+            let e = err(ExtractorParams {
+                angle_step_deg: bad,
+                ..d()
+            });
+            assert_eq!(e.parameter(), "angle_step_deg", "{bad}");
+        }
+        for bad in [0.0, 1e-9, 2e6, f64::NAN] {
+            let e = err(ExtractorParams {
+                distance_step_m: bad,
+                ..d()
+            });
+            assert_eq!(e.parameter(), "distance_step_m", "{bad}");
+        }
+    }
+
+    #[test]
+    fn the_bounds_themselves_are_accepted() {
+        let d = ExtractorParams::default;
+        for p in [
+            ExtractorParams {
+                leaky_step: 1.0,
+                ..d()
+            },
+            ExtractorParams {
+                r: 1e-6,
+                kappa: 1e6,
+                ..d()
+            },
+            ExtractorParams {
+                angle_tau_ms: 0.0,
+                distance_tau_ms: 0.0,
+                keepalive_ms: 0.0,
+                ..d()
+            },
+            ExtractorParams {
+                filter_reset_gap_ms: 0.001,
+                ..d()
+            },
+            ExtractorParams {
+                angle_step_deg: 180.0,
+                distance_step_m: 1e-6,
+                ..d()
+            },
+        ] {
+            assert_eq!(p.validate(), Ok(()), "{p:?}");
+        }
+    }
+
+    #[test]
+    fn serde_defaults_missing_fields_and_rejects_unknown_fields() {
+        let p: ExtractorParams =
+            toml::from_str("kappa = 0.2\nconstrain_small_xl = false\nquantize = true\n")
+                .expect("valid toml");
+        assert_eq!(
+            p,
+            ExtractorParams {
+                kappa: 0.2,
+                constrain_small_xl: false,
+                quantize: true,
+                ..Default::default()
+            }
+        );
+        let empty: ExtractorParams = toml::from_str("").expect("empty is all defaults");
+        assert_eq!(empty, ExtractorParams::default());
+        assert!(toml::from_str::<ExtractorParams>("kapa = 0.1").is_err());
+        let text = toml::to_string(&p).expect("serialises");
+        assert_eq!(toml::from_str::<ExtractorParams>(&text), Ok(p));
+    }
+}
