@@ -476,10 +476,17 @@ fn check_params(
             err
         }
         stages::ParamsError::Invalid { parameter, message } => {
-            let at = params
-                .and_then(|p| p.get_ref().as_table())
-                .and_then(|t| t.get(parameter.as_str()).map(|v| v.span()))
-                .unwrap_or(span.clone());
+            // A dotted parameter (`field.safety_radius_m`) is in a nested table.
+            let mut at = None;
+            let mut table = params.and_then(|p| p.get_ref().as_table());
+            for part in parameter.split('.') {
+                let Some(value) = table.and_then(|t| t.get(part)) else {
+                    break;
+                };
+                at = Some(value.span());
+                table = value.get_ref().as_table();
+            }
+            let at = at.unwrap_or(span.clone());
             ctx.at(at, &format!("{key}.{parameter}"), message)
         }
     })

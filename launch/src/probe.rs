@@ -5,7 +5,7 @@ use std::collections::VecDeque;
 
 use predator_messages::{
     text_of, ApsFrame, CnnInput, CnnOutput, ControllerState, DvsEvent, EventBatchHeader, NodeStats,
-    PreyPosition, Stamp, CNN_OUTPUT_NAMES, INPUT_ORIGIN_APS,
+    PreyPosition, Stamp, CNN_OUTPUT_NAMES, FSM_NAMES, INPUT_ORIGIN_APS, STOP_NAMES,
 };
 use serde_json::{json, Map, Value};
 
@@ -155,15 +155,45 @@ impl Describe for ControllerState {
     }
     fn summary(&self) -> String {
         format!(
-            "fsm={} v={:.2} m/s w={:.2} rad/s nearest={:.2} m",
-            self.fsm_state, self.linear_mps, self.angular_radps, self.nearest_obstacle_m
+            "fsm={} stop={} v={:.2} m/s w={:.2} rad/s nearest={:.2} m prey_age={:.1} ms scan_age={:.1} ms",
+            name_of(&FSM_NAMES, self.fsm_state),
+            name_of(&STOP_NAMES, self.stop_reason),
+            self.linear_mps,
+            self.angular_radps,
+            self.nearest_obstacle_m,
+            self.prey_age_ms,
+            self.scan_age_ms
         )
     }
     fn fields(&self, out: &mut Map<String, Value>) {
         out.insert("fsm_state".into(), json!(self.fsm_state));
+        out.insert("fsm".into(), json!(name_of(&FSM_NAMES, self.fsm_state)));
+        out.insert(
+            "stop_reason".into(),
+            json!(name_of(&STOP_NAMES, self.stop_reason)),
+        );
+        // JSON has no infinity: a missing input is null.
+        out.insert("prey_age_ms".into(), finite(self.prey_age_ms));
+        out.insert("scan_age_ms".into(), finite(self.scan_age_ms));
         out.insert("linear_mps".into(), json!(self.linear_mps));
         out.insert("angular_radps".into(), json!(self.angular_radps));
-        out.insert("nearest_obstacle_m".into(), json!(self.nearest_obstacle_m));
+        out.insert("nearest_obstacle_m".into(), finite(self.nearest_obstacle_m));
+    }
+}
+
+/// A name from `names` by index, or the number when out of range.
+fn name_of(names: &[&str], value: u8) -> String {
+    names
+        .get(usize::from(value))
+        .map_or_else(|| value.to_string(), |n| (*n).to_string())
+}
+
+/// A float as JSON, `null` when it is not finite.
+fn finite(v: f32) -> Value {
+    if v.is_finite() {
+        json!(v)
+    } else {
+        Value::Null
     }
 }
 

@@ -81,6 +81,20 @@ fn check_accumulator(de: toml::de::Deserializer<'_>, _base: &Path) -> Result<Str
     })
 }
 
+fn check_extractor(de: toml::de::Deserializer<'_>, _base: &Path) -> Result<String, ParamsError> {
+    check::<predator_extractor::ExtractorParams>(de, |p| {
+        p.validate()
+            .map_err(|e| (e.parameter().to_string(), e.to_string()))
+    })
+}
+
+fn check_controller(de: toml::de::Deserializer<'_>, _base: &Path) -> Result<String, ParamsError> {
+    check::<predator_controller::ControllerParams>(de, |p| {
+        p.validate()
+            .map_err(|e| (e.parameter().to_string(), e.to_string()))
+    })
+}
+
 /// Every built-in stage, in pipeline order.
 pub const STAGES: &[BuiltinStage] = &[
     BuiltinStage {
@@ -94,6 +108,18 @@ pub const STAGES: &[BuiltinStage] = &[
         about: "turns DVS events into CNN inputs (5k-event histograms as PRED18)",
         check_params: check_accumulator,
         run: |params| Ok(predator_accumulator::node::run(params)?),
+    },
+    BuiltinStage {
+        name: "extractor",
+        about: "turns CNN outputs into the prey's angle and distance (PRED18's analog and digital decisions)",
+        check_params: check_extractor,
+        run: |params| Ok(predator_extractor::node::run(params)?),
+    },
+    BuiltinStage {
+        name: "controller",
+        about: "chases the prey: FSM with potential-field avoidance, cmd_vel over ROS 2 (stops on dead perception)",
+        check_params: check_controller,
+        run: |params| Ok(predator_controller::node::run(params)?),
     },
 ];
 

@@ -335,8 +335,26 @@ pub struct ControllerState {
     pub angular_radps: f32,
     /// Nearest laser return in metres (infinity when none).
     pub nearest_obstacle_m: f32,
+    /// Age of the newest prey position when this was decided, in ms of host time since the
+    /// sensor published the data it came from (infinity when there is none).
+    pub prey_age_ms: f32,
+    /// Age of the newest laser scan, in ms of host time since it arrived (infinity when none).
+    pub scan_age_ms: f32,
     /// One of the `FSM_*` constants.
     pub fsm_state: u8,
+    /// Why the robot is stopped in [`FSM_SAFE_STOP`]: one of the `STOP_*` constants.
+    pub stop_reason: u8,
     /// Zero.
-    pub reserved: [u8; 3],
+    pub reserved: [u8; 2],
 }
+
+/// [`ControllerState::stop_reason`]: not stopped for safety.
+pub const STOP_NONE: u8 = 0;
+/// [`ControllerState::stop_reason`]: no fresh prey position (perception is dead).
+pub const STOP_PERCEPTION_DEAD: u8 = 1;
+/// [`ControllerState::stop_reason`]: no fresh laser scan (never drive blind).
+pub const STOP_SCAN_DEAD: u8 = 2;
+/// Names of the `FSM_*` states, by value.
+pub const FSM_NAMES: [&str; 5] = ["avoid", "wander", "approach", "goal_achieved", "safe_stop"];
+/// Names of the `STOP_*` reasons, by value.
+pub const STOP_NAMES: [&str; 3] = ["none", "perception_dead", "scan_dead"];

@@ -6,6 +6,7 @@
 
 mod harness;
 
+mod chase;
 mod config_errors;
 mod control;
 mod isolation;

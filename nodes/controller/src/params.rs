@@ -1,0 +1,146 @@
+//! The controller stage's parameters: the FSM, the potential field, the safety deadlines, the
+//! ROS 2 link, and the loop's timing. Each group is its own table in a launch config
+//! (`[nodes.controller.params.fsm]` and so on).
+
+use serde::{Deserialize, Serialize};
+
+use crate::field::FieldParams;
+use crate::fsm::{FsmParams, SafetyParams};
+use crate::ros::{Ros2Params, RosError};
+
+/// Parameters of the controller stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerParams {
+    /// How often the controller decides again without new input (deadlines, FSM timers, scans
+    /// and odometry are read then), in ms; `1..=100`. Default 10: a dead perception is seen at
+    /// most 10 ms after its deadline.
+    pub tick_ms: f64,
+    /// Longest time between two `cmd_vel` messages when nothing changes, in ms; `10..=1000`.
+    /// Default 100 (10 Hz), well inside the command timeouts robot bases use (often 0.5 s).
+    /// A new position or a changed command is sent at once.
+    pub cmd_keepalive_ms: f64,
+    /// The state machine: speeds, gains and timeouts.
+    pub fsm: FsmParams,
+    /// The potential field from the laser scan: radii and gains.
+    pub field: FieldParams,
+    /// Deadlines after which perception or the scan count as dead (the robot stops).
+    pub safety: SafetyParams,
+    /// The ROS 2 side: domain, namespace, topics.
+    pub ros2: Ros2Params,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self {
+            tick_ms: 10.0,
+            cmd_keepalive_ms: 100.0,
+            fsm: FsmParams::default(),
+            field: FieldParams::default(),
+            safety: SafetyParams::default(),
+            ros2: Ros2Params::default(),
+        }
+    }
+}
+
+/// A parameter of the controller stage out of range.
+#[derive(Debug, thiserror::Error)]
+#[error("{parameter}: {message}")]
+pub struct ControllerParamsError {
+    /// The parameter as spelled in a config, dotted for a nested table (`field.soft_radius_m`).
+    pub parameter: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl ControllerParamsError {
+    /// The parameter at fault, dotted (`ros2.domain_id`).
+    pub fn parameter(&self) -> &str {
+        &self.parameter
+    }
+}
+
+fn range(parameter: &str, value: f64, min: f64, max: f64) -> Result<(), ControllerParamsError> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(ControllerParamsError {
+            parameter: parameter.into(),
+            message: format!("{value} is out of range {min}..={max}"),
+        })
+    }
+}
+
+impl ControllerParams {
+    /// Checks every parameter (the ROS 2 domain from `ROS_DOMAIN_ID` is checked at start).
+    pub fn validate(&self) -> Result<(), ControllerParamsError> {
+        range("tick_ms", self.tick_ms, 1.0, 100.0)?;
+        range("cmd_keepalive_ms", self.cmd_keepalive_ms, 10.0, 1000.0)?;
+        let prefixed = |group: &str| {
+            let group = group.to_string();
+            move |e: crate::error::ParamsError| ControllerParamsError {
+                parameter: format!("{group}.{}", e.parameter()),
+                message: e.to_string(),
+            }
+        };
+        self.fsm.validate().map_err(prefixed("fsm"))?;
+        self.field.validate().map_err(prefixed("field"))?;
+        self.safety.validate().map_err(prefixed("safety"))?;
+        // Checks across the groups (a turn rate against the speed limit, and so on).
+        crate::fsm::Controller::new(&self.fsm, &self.field, &self.safety).map_err(|e| {
+            ControllerParamsError {
+                parameter: e.parameter().to_string(),
+                message: e.to_string(),
+            }
+        })?;
+        self.ros2
+            .validate()
+            .map_err(|e: RosError| ControllerParamsError {
+                parameter: format!("ros2.{}", e.parameter().unwrap_or("domain_id")),
+                message: e.to_string(),
+            })?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<ControllerParams, toml::de::Error> {
+        toml::from_str(text)
+    }
+
+    #[test]
+    fn defaults_are_valid_and_groups_are_tables() {
+        ControllerParams::default().validate().unwrap();
+        let p =
+            parse("tick_ms = 5.0\n[field]\nsoft_radius_m = 2.0\n[ros2]\ndomain_id = 7\n").unwrap();
+        assert_eq!(
+            (p.tick_ms, p.field.soft_radius_m, p.ros2.domain_id),
+            (5.0, 2.0, Some(7))
+        );
+        p.validate().unwrap();
+        assert!(parse("[field]\nsoft_radius = 2.0\n").is_err());
+    }
+
+    #[test]
+    fn errors_name_the_dotted_parameter() {
+        let cases = [
+            ("tick_ms = 0.0\n", "tick_ms"),
+            ("cmd_keepalive_ms = 5000.0\n", "cmd_keepalive_ms"),
+            ("[field]\nsoft_radius_m = 0.5\n", "field.soft_radius_m"),
+            ("[fsm]\nmax_linear_mps = 3.0\n", "fsm.max_linear_mps"),
+            (
+                "[safety]\nperception_deadline_ms = -1.0\n",
+                "safety.perception_deadline_ms",
+            ),
+            ("[ros2]\ndomain_id = 300\n", "ros2.domain_id"),
+            ("[ros2]\nnamespace = \"robot\"\n", "ros2.namespace"),
+        ];
+        for (text, parameter) in cases {
+            let e = parse(text).unwrap().validate().unwrap_err();
+            assert_eq!(e.parameter(), parameter, "{text}: {e}");
+        }
+    }
+}
