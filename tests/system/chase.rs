@@ -121,12 +121,16 @@ impl TestRobot {
                         robot.send_scan(open_scan(8.0)).unwrap();
                     }
                 }
-                while let Some(t) = robot.take_cmd_vel() {
+                let wait = next_scan
+                    .saturating_duration_since(Instant::now())
+                    .min(Duration::from_millis(10));
+                let mut next = robot.wait_cmd_vel(wait);
+                while let Some(t) = next {
                     if tx.send((Instant::now(), t)).is_err() {
                         return;
                     }
+                    next = robot.take_cmd_vel();
                 }
-                std::thread::sleep(Duration::from_millis(1));
             }
         });
         Self {

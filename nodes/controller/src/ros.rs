@@ -9,7 +9,7 @@ use std::cell::Cell;
 use std::net::{IpAddr, Ipv4Addr};
 use std::thread::JoinHandle;
 
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::dds::rustdds::{mio1, DomainParticipantBuilder};
 use ros2_client::{
     qos::{Durability, History, WhenFull},
     Context, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
@@ -630,6 +630,9 @@ pub struct RobotLink {
     scan: Publisher<LaserScan>,
     odom: Publisher<Odometry>,
     cmd_vel: Subscription<Twist>,
+    // Wakes `wait_cmd_vel` when a Twist arrives (no polling loop).
+    poll: mio1::Poll,
+    events: mio1::Events,
     read_errors: u64,
     _node: SpinningNode,
 }
@@ -656,15 +659,25 @@ impl RobotLink {
             ODOMETRY,
             &sensor_qos(),
         )?;
-        let cmd_vel = node.subscription(
+        let mut cmd_vel = node.subscription(
             &topic_name("cmd_vel_topic", &params.namespace, &params.cmd_vel_topic)?,
             TWIST,
             &cmd_vel_qos(),
         )?;
+        let io = |e: std::io::Error| RosError::Create {
+            what: "cmd_vel poller".into(),
+            message: e.to_string(),
+        };
+        let poll = mio1::Poll::new().map_err(io)?;
+        poll.registry()
+            .register(&mut cmd_vel, mio1::Token(0), mio1::Interest::READABLE)
+            .map_err(io)?;
         Ok(Self {
             scan,
             odom,
             cmd_vel,
+            poll,
+            events: mio1::Events::with_capacity(4),
             read_errors: 0,
             _node: node,
         })
@@ -700,9 +713,15 @@ impl RobotLink {
         }
     }
 
-    /// The subscription to `cmd_vel`, to wait on with mio.
-    pub fn cmd_vel_subscription(&self) -> &Subscription<Twist> {
-        &self.cmd_vel
+    /// The next velocity command, waiting up to `timeout` for one to arrive.
+    pub fn wait_cmd_vel(&mut self, timeout: std::time::Duration) -> Option<Twist> {
+        if let Some(t) = self.take_cmd_vel() {
+            return Some(t);
+        }
+        if let Err(e) = self.poll.poll(&mut self.events, Some(timeout)) {
+            tracing::warn!(error = %e, "waiting for cmd_vel failed");
+        }
+        self.take_cmd_vel()
     }
 }
 

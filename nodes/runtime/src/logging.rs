@@ -1,15 +1,25 @@
 //! `tracing` set up the same way in every predator process.
 //!
-//! The filter comes from `PREDATOR_LOG`, else `RUST_LOG` (`RUST_LOG` syntax, default [`DEFAULT_FILTER`]);
-//! `PREDATOR_LOG_FORMAT=json` writes one JSON object per line, anything else human-readable
+//! The filter comes from `PREDATOR_LOG`, else `RUST_LOG` (`RUST_LOG` syntax, default `info`; see
+//! [`QUIET_CRATES`]); `PREDATOR_LOG_FORMAT=json` writes one JSON object per line, anything else human-readable
 //! lines. Logs go to stderr, so stdout stays free for data (`probe --json`).
 
 use predator_messages::env;
 use tracing_subscriber::EnvFilter;
 
-/// The filter without `PREDATOR_LOG` or `RUST_LOG`. RustDDS (under the controller's ROS 2 side)
-/// reports every discovery step at info and its shutdown at warn: only its errors are shown.
-pub const DEFAULT_FILTER: &str = "info,rustdds=error";
+/// The filter without `PREDATOR_LOG` or `RUST_LOG`.
+pub const DEFAULT_FILTER: &str = "info";
+
+/// Crates under the controller's ROS 2 side and the level they are held to unless the filter
+/// names them (`PREDATOR_LOG=info,rustdds=debug` shows RustDDS's discovery).
+///
+/// RustDDS's UDP listener reports, as an error, leaving a multicast group that a loopback-only
+/// participant never joined, every time one stops: it is off.
+pub const QUIET_CRATES: [(&str, &str); 3] = [
+    ("rustdds", "error"),
+    ("rustdds::network::udp_listener", "off"),
+    ("ros2_client", "warn"),
+];
 
 /// Installs the global subscriber; `component` names the process in every line. Calling it twice
 /// is harmless.
@@ -20,7 +30,15 @@ pub fn init(component: &str) {
     // iceoryx2 filters by its own level before tracing sees anything; its Info and Debug lines
     // dump whole configs, so start it at Warn unless IOX2_LOG_LEVEL says otherwise.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Warn);
-    let filter = EnvFilter::try_new(&filter).unwrap_or_else(|_| EnvFilter::new("info"));
+    // RustDDS and ros2-client report every discovery step at info and repeat some warnings
+    // every 100 ms: they stay quiet unless the filter names them.
+    let mut filter = filter;
+    for (crate_name, level) in QUIET_CRATES {
+        if !filter.contains(crate_name) {
+            filter.push_str(&format!(",{crate_name}={level}"));
+        }
+    }
+    let filter = EnvFilter::try_new(&filter).unwrap_or_else(|_| EnvFilter::new(DEFAULT_FILTER));
     let json = std::env::var(env::LOG_FORMAT).is_ok_and(|f| f.eq_ignore_ascii_case("json"));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
