@@ -9,7 +9,6 @@
 //! pause), so each latency is one output's and queues never build up. The robot's receive time
 //! is taken when its mio poll wakes, on the same host clock as the publish time.
 
-use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
