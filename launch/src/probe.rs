@@ -255,6 +255,22 @@ impl Describe for predator_messages::GroundTruth {
     }
 }
 
+impl Describe for predator_messages::EventCredit {
+    fn stamp(&self) -> Stamp {
+        self.stamp
+    }
+    fn summary(&self) -> String {
+        format!(
+            "reader pid {} consumed batch {}",
+            self.reader_pid, self.consumed_seq
+        )
+    }
+    fn fields(&self, out: &mut Map<String, Value>) {
+        out.insert("consumed_seq".into(), json!(self.consumed_seq));
+        out.insert("reader_pid".into(), json!(self.reader_pid));
+    }
+}
+
 /// A DVS event batch as the probe sees it.
 pub struct EventBatchView<'a> {
     /// The batch header.

@@ -7,6 +7,8 @@ pub mod topic {
     pub const DVS_EVENTS: &str = "dvs/events";
     /// APS frames ([`crate::ApsFrame`]), from the sensor.
     pub const APS_FRAMES: &str = "aps/frames";
+    /// Event credits ([`crate::EventCredit`]): how far each stage reading `dvs/events` has got.
+    pub const DVS_CREDIT: &str = "dvs/credit";
     /// Ground truth ([`crate::GroundTruth`]), from the sensor (labelled recordings, simulator).
     pub const GROUND_TRUTH: &str = "truth/labels";
     /// CNN inputs ([`crate::CnnInput`]), from the accumulator.

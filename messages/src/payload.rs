@@ -79,6 +79,24 @@ impl DvsEvent {
     }
 }
 
+/// How far one reader of the DVS event batches has got: a stage that reads `dvs/events` publishes
+/// it after each drain, so a replay paced by the pipeline sends the next batch only when every
+/// such reader is within a few batches of the newest. Probes do not publish it, so they never
+/// slow a replay.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("predator::v1::EventCredit")]
+#[repr(C)]
+pub struct EventCredit {
+    /// Sequence and origin (of the newest batch consumed).
+    pub stamp: Stamp,
+    /// `seq` of the newest event batch this reader has consumed.
+    pub consumed_seq: u64,
+    /// Process id of the reader: one credit line per reader process.
+    pub reader_pid: u32,
+    /// Zero.
+    pub reserved: u32,
+}
+
 /// Where the prey really is, from a recording's TargetLabeler file or the simulator: published
 /// by the sensor beside the events, time-aligned with them, for evaluation and training tools.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]

@@ -40,11 +40,22 @@ pub const APS_QOS: TopicQos = TopicQos {
     max_slice_len: 0,
 };
 
+/// Event credits: no history (a dead reader's last credit must not reach a new replay), room for
+/// a few readers.
+pub const CREDIT_QOS: TopicQos = TopicQos {
+    history: 0,
+    subscriber_max_buffer: 16,
+    max_subscribers: 2,
+    max_publishers: 8,
+    max_slice_len: 0,
+};
+
 /// The QoS of a stage topic (fixed-size payloads).
 pub fn qos_of(topic: &str) -> TopicQos {
     match topic {
         crate::topic::APS_FRAMES => APS_QOS,
         crate::topic::DVS_EVENTS => EVENTS_QOS,
+        crate::topic::DVS_CREDIT => CREDIT_QOS,
         _ => STAGE_QOS,
     }
 }

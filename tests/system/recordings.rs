@@ -398,3 +398,60 @@ stage = "accumulator"
     let _ = server.kill();
     let _ = server.wait();
 }
+
+#[test]
+fn a_replay_paced_by_the_pipeline_loses_nothing_and_runs_ahead_of_real_time() {
+    let s = Scratch::new("flow");
+    let path = synth(&s, "10");
+    let out = run(&["frames", path.to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let offline = json_lines(&out.stdout).len() as u64;
+    assert!(offline > 500, "{offline} offline inputs");
+
+    let cfg = s.write(
+        "flow.toml",
+        &format!(
+            r#"
+name = "unused"
+[nodes.sensor]
+stage = "sensor"
+[nodes.sensor.params]
+source = "aedat"
+path = "{}"
+pacing = "pipeline"
+max_batch_span_ms = 5.0
+[nodes.accumulator]
+stage = "accumulator"
+"#,
+            path.display()
+        ),
+    );
+    let started = std::time::Instant::now();
+    let mut l = Launch::start(&cfg, &s.name, &[]);
+    l.wait_running(&["accumulator"]);
+    wait_for("the sensor to finish the recording", || {
+        status(&s.name).filter(|st| node(st, "sensor").unwrap()["state"] == "exited")
+    });
+    let took = started.elapsed();
+    // Every histogram of the recording came out of the live accumulator: nothing was dropped on
+    // the way, however fast the replay went.
+    let st = wait_for("the accumulator's counters to show every CNN input", || {
+        let st = status(&s.name)?;
+        let acc = node(&st, "accumulator")?;
+        (acc["samples_out"].as_u64()? >= offline).then(|| st.clone())
+    });
+    let acc = node(&st, "accumulator").unwrap();
+    assert_eq!(acc["dropped"], 0, "{acc}");
+    assert_eq!(acc["samples_out"], offline, "{acc}");
+    // A loose bound, not a speed target: 10 s of recording in 5 ms batches takes well under a
+    // second here; in real time it would take 10.
+    eprintln!("10 s of recording replayed through the pipeline in {took:?}");
+    assert!(
+        took < std::time::Duration::from_secs(10),
+        "the replay was not ahead of real time: {took:?}"
+    );
+}

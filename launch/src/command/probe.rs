@@ -15,7 +15,7 @@ use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use iceoryx2::service::Service as _;
 use predator_messages::{
     topic_of, ApsFrame, CnnInput, CnnOutput, ControllerState, DvsEvent, EventBatchHeader,
-    GroundTruth, NodeStats, PreyPosition,
+    EventCredit, GroundTruth, NodeStats, PreyPosition,
 };
 use predator_runtime::{clock, Instance, Payload};
 
@@ -187,6 +187,7 @@ fn counter_for(node: &Node<ipc::Service>, name: &ServiceName, type_name: &str) -
         "predator::v1::ControllerState" => fixed::<ControllerState>(node, name),
         "predator::v1::NodeStats" => fixed::<NodeStats>(node, name),
         "predator::v1::GroundTruth" => fixed::<GroundTruth>(node, name),
+        "predator::v1::EventCredit" => fixed::<EventCredit>(node, name),
         _ => None,
     }
 }
@@ -237,6 +238,7 @@ pub fn echo(instance: &Instance, opts: &EchoOptions) -> anyhow::Result<()> {
         }
         "predator::v1::NodeStats" => echo_fixed::<NodeStats>(&node, &name, opts, &mut printer),
         "predator::v1::GroundTruth" => echo_fixed::<GroundTruth>(&node, &name, opts, &mut printer),
+        "predator::v1::EventCredit" => echo_fixed::<EventCredit>(&node, &name, opts, &mut printer),
         other => bail!("the probe does not know the type `{other}` of `{topic}`"),
     }
 }

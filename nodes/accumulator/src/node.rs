@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use iceoryx2::prelude::ipc;
-use predator_messages::{topic, ApsFrame, CnnInput, BATCH_END_OF_STREAM};
+use predator_messages::{topic, ApsFrame, CnnInput, EventCredit, Stamp, BATCH_END_OF_STREAM};
 use predator_runtime::{Flow, RuntimeError, StageNode, Wake};
 
 use crate::{Accumulator, AccumulatorParams};
@@ -46,13 +46,18 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
     // APS frames come rarely (or never, from an event-only source): no deadline.
     let aps = node.input::<ApsFrame>(topic::APS_FRAMES, None)?;
     let cnn_input = node.output::<CnnInput>(topic::CNN_INPUT)?;
+    // How far this reader has got, for replays paced by the pipeline.
+    let credit = node.control_output::<EventCredit>(topic::DVS_CREDIT)?;
+    let pid = std::process::id();
     let mut sized = Sized { params, acc: None };
 
     node.run(&[&events, &aps], None, |wake| {
         let mut failure = None;
         match wake {
             Wake::Input(0) => {
+                let mut newest: Option<Stamp> = None;
                 events.drain(MAX_BATCHES_PER_WAKE, |header, batch| {
+                    newest = Some(header.stamp);
                     let acc = match sized.get(header.width, header.height) {
                         Ok(a) => a,
                         Err(e) => {
@@ -73,6 +78,13 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
                         acc.reset();
                     }
                 })?;
+                if let Some(stamp) = newest {
+                    credit.publish(&stamp, |c| {
+                        c.consumed_seq = stamp.seq;
+                        c.reader_pid = pid;
+                        c.reserved = 0;
+                    })?;
+                }
             }
             Wake::Input(1) => {
                 aps.drain(4, |frame| {

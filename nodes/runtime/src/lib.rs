@@ -51,6 +51,6 @@ pub mod stats;
 pub use error::RuntimeError;
 pub use instance::{validate_instance_name, validate_node_name, Instance, NameError};
 pub use payload::Payload;
-pub use ports::{EventInput, EventOutput, Input, Output};
+pub use ports::{EventInput, EventOutput, Input, Output, Wakeable};
 pub use stage::{open_stats, with_qos, Flow, StageNode, Stop, Wake};
 pub use stats::Counters;

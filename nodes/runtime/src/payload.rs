@@ -1,7 +1,8 @@
 //! Which message types the ports carry, and how to reach their stamp.
 
 use predator_messages::{
-    ApsFrame, CnnInput, CnnOutput, ControllerState, GroundTruth, NodeStats, PreyPosition, Stamp,
+    ApsFrame, CnnInput, CnnOutput, ControllerState, EventCredit, GroundTruth, NodeStats,
+    PreyPosition, Stamp,
 };
 
 /// A fixed-size message the runtime can publish in place.
@@ -37,5 +38,6 @@ payload!(
     PreyPosition,
     ControllerState,
     NodeStats,
-    GroundTruth
+    GroundTruth,
+    EventCredit
 );

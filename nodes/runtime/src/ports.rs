@@ -133,6 +133,11 @@ pub struct EventOutput<S: Service> {
 }
 
 impl<S: Service> EventOutput<S> {
+    /// The `seq` the next [`Self::publish`] sends.
+    pub fn next_seq(&self) -> u64 {
+        self.seq.get()
+    }
+
     /// Readers connected now (stages and probes).
     pub fn readers(&self) -> usize {
         use iceoryx2::service::port_factory::PortFactory as _;

@@ -219,6 +219,23 @@ impl<S: Service> StageNode<S> {
         })
     }
 
+    /// Opens (or creates) `topic` for flow-control messages (event credits): like
+    /// [`Self::output`], but they are not the stage's data, so its counters do not count them.
+    pub fn control_output<T: Payload>(&self, topic: &str) -> Result<Output<S, T>, RuntimeError> {
+        let mut output = self.output(topic)?;
+        output.counters = Rc::new(Counters::default());
+        Ok(output)
+    }
+
+    /// Opens (or creates) `topic` for reading flow-control messages from any number of
+    /// publishers: like [`Self::input`], but uncounted, and without sequence-gap tracking (which
+    /// assumes one publisher).
+    pub fn control_input<T: Payload>(&self, topic: &str) -> Result<Input<S, T>, RuntimeError> {
+        let mut input = self.input(topic, None)?;
+        input.counters = Rc::new(Counters::default());
+        Ok(input)
+    }
+
     /// Opens (or creates) `topic` for publishing DVS event batches.
     pub fn event_output(&self, topic: &str) -> Result<EventOutput<S>, RuntimeError> {
         let (full, service) = self.events_service(topic)?;

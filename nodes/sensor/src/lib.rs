@@ -32,7 +32,7 @@ pub mod synthetic;
 mod test_support;
 
 pub use live::{DvTcpError, DvTcpParams};
-pub use replay::{ReplayError, ReplayParams};
+pub use replay::{Pacing, ReplayError, ReplayParams};
 pub use synthetic::{BatchInfo, SyntheticError, SyntheticParams, SyntheticSource, TargetBox};
 
 use serde::{Deserialize, Serialize};

@@ -6,21 +6,24 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
 use predator_messages::{
-    topic, ApsFrame, DvsEvent, EventBatchHeader, GroundTruth, Stamp, BATCH_END_OF_STREAM,
+    topic, ApsFrame, DvsEvent, EventBatchHeader, EventCredit, GroundTruth, Stamp,
+    BATCH_END_OF_STREAM,
 };
 use predator_runtime::{clock, EventOutput, Flow, Output, RuntimeError, StageNode, Wake};
 
 use crate::aedat2::Packet;
 use crate::labels::{parse_labels, Label};
-use crate::pacing::{batches, BatchLimits, Pacer};
+use crate::pacing::{batches, BatchLimits, CreditGate, Pacer};
 use crate::recording::Recording;
-use crate::{ReplayParams, SensorParams, SourceParams, SyntheticParams, SyntheticSource};
+use crate::{Pacing, ReplayParams, SensorParams, SourceParams, SyntheticParams, SyntheticSource};
 
 /// Most batches one wake-up publishes when the stage fell behind (a loaded machine), so the loop
 /// still serves its timers; the rest follows on the next wake-up.
 const MAX_BATCHES_PER_WAKE: usize = 256;
 /// How often a replay looks at what is due.
 const REPLAY_TICK: Duration = Duration::from_millis(1);
+/// With pipeline pacing: a reader that gave no credit this long is forgotten.
+const CREDIT_STALE_AFTER: Duration = Duration::from_secs(1);
 
 /// Runs the sensor stage with `params_json` (the launcher's `PREDATOR_PARAMS`) until SIGTERM or
 /// the end of the source.
@@ -377,16 +380,32 @@ fn run_replay(
         max_span_us: (p.max_batch_span_ms * 1000.0).round() as i64,
     };
     let mut pacer = Pacer::new(p.speed);
+    let pipeline = p.pacing == Pacing::Pipeline;
+    // Credits wake the loop as soon as a stage has taken a batch.
+    let credits = node.control_input::<EventCredit>(topic::DVS_CREDIT)?;
+    let mut gate = CreditGate::new(p.max_in_flight_batches, CREDIT_STALE_AFTER);
+    let mut credit_givers = 0usize;
     let mut last_t_us = 0;
     let mut skipped_reported = 0u64;
     let waiting_since = Instant::now();
     let mut waiting = p.wait_for_readers > 0;
+    let inputs: &[&dyn predator_runtime::Wakeable<ipc::Service>] =
+        if pipeline { &[&credits] } else { &[] };
 
-    node.run(&[], Some(REPLAY_TICK), |wake| {
-        if wake != Wake::Tick {
+    node.run(inputs, Some(REPLAY_TICK), |wake| {
+        let now = Instant::now();
+        if pipeline {
+            credits.drain(64, |c| gate.credit(c.reader_pid, c.consumed_seq, now))?;
+            if gate.readers() != credit_givers {
+                tracing::info!(
+                    readers = gate.readers(),
+                    "stages giving credit to the replay"
+                );
+                credit_givers = gate.readers();
+            }
+        } else if wake != Wake::Tick {
             return Ok(Flow::Continue);
         }
-        let now = Instant::now();
         if waiting {
             if events_out.readers() >= p.wait_for_readers {
                 tracing::info!(
@@ -422,7 +441,12 @@ fn run_replay(
             let Some(t) = replay.next_t_us() else {
                 continue;
             };
-            if pacer.due(t, now) > now {
+            let held = if pipeline {
+                !gate.allows(events_out.next_seq(), now)
+            } else {
+                pacer.due(t, now) > now
+            };
+            if held {
                 break;
             }
             // Frames finished by now go first, then one batch of events.
@@ -461,6 +485,7 @@ fn run_replay(
                 }
             }
             events_out.publish(h, &origin(last.t_us), batch)?;
+            gate.sent(now);
             last_t_us = last.t_us;
             replay.next_event += batch.len();
         }

@@ -1,6 +1,7 @@
 //! Replay pacing and batch bounds: when recorded data is due on the wall clock, and how a run of
 //! events is cut into batches bounded in count and time span.
 
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use predator_messages::DvsEvent;
@@ -33,6 +34,64 @@ impl Pacer {
     /// going backwards in the recording).
     pub fn reanchor(&mut self) {
         self.anchor = None;
+    }
+}
+
+/// Flow control for a replay paced by the pipeline: the next batch may go when every reader that
+/// gives credit (a stage publishing how far it has got) is at most `window` batches behind.
+///
+/// Readers are keyed by process id. One that gave no credit for `stale_after` is forgotten (it
+/// died, or was restarted under a new pid), so a dead stage cannot hold the replay forever. With
+/// no credit-giving reader known, one batch goes every `stale_after`: enough to be seen by a
+/// (re)starting stage, which then gives credit, and no flood for readers that never do (probes).
+#[derive(Debug, Clone)]
+pub struct CreditGate {
+    window: u64,
+    stale_after: Duration,
+    readers: HashMap<u32, (u64, Instant)>,
+    last_sent: Option<Instant>,
+}
+
+impl CreditGate {
+    /// A gate letting `window` (at least 1) batches be in flight past the slowest reader.
+    pub fn new(window: u64, stale_after: Duration) -> Self {
+        Self {
+            window: window.max(1),
+            stale_after,
+            readers: HashMap::new(),
+            last_sent: None,
+        }
+    }
+
+    /// Reader `pid` has consumed batch `seq` (credits may arrive out of order).
+    pub fn credit(&mut self, pid: u32, seq: u64, now: Instant) {
+        let entry = self.readers.entry(pid).or_insert((seq, now));
+        entry.0 = entry.0.max(seq);
+        entry.1 = now;
+    }
+
+    /// Whether batch `next_seq` may be published now.
+    pub fn allows(&mut self, next_seq: u64, now: Instant) -> bool {
+        let stale_after = self.stale_after;
+        self.readers
+            .retain(|_, (_, at)| now.saturating_duration_since(*at) < stale_after);
+        match self.readers.values().map(|(seq, _)| *seq).min() {
+            // `seq` consumed, so `seq + 1 ..= seq + window` may be in flight.
+            Some(slowest) => next_seq <= slowest.saturating_add(self.window),
+            None => self
+                .last_sent
+                .is_none_or(|t| now.saturating_duration_since(t) >= stale_after),
+        }
+    }
+
+    /// A batch was published at `now`.
+    pub fn sent(&mut self, now: Instant) {
+        self.last_sent = Some(now);
+    }
+
+    /// Readers giving credit now.
+    pub fn readers(&self) -> usize {
+        self.readers.len()
     }
 }
 
@@ -80,6 +139,39 @@ mod tests {
         p.reanchor();
         let later = now + Duration::from_secs(5);
         assert_eq!(p.due(0, later), later);
+    }
+
+    #[test]
+    fn the_gate_keeps_the_slowest_credit_giver_within_the_window() {
+        let t0 = Instant::now();
+        let ms = |n| t0 + Duration::from_millis(n);
+        let mut g = CreditGate::new(2, Duration::from_secs(1));
+        // Nobody gives credit yet: one batch, then one per second.
+        assert!(g.allows(0, t0));
+        g.sent(t0);
+        assert!(!g.allows(1, ms(10)));
+        assert!(g.allows(1, ms(1000)));
+        g.sent(ms(1000));
+        // Two readers: the slower one sets the pace.
+        g.credit(10, 1, ms(1001));
+        g.credit(20, 0, ms(1001));
+        assert_eq!(g.readers(), 2);
+        assert!(
+            g.allows(2, ms(1002)),
+            "0 consumed: 1 and 2 may be in flight"
+        );
+        assert!(!g.allows(3, ms(1002)));
+        g.credit(20, 1, ms(1003));
+        assert!(g.allows(3, ms(1003)));
+        // A credit arriving late does not move a reader back.
+        g.credit(20, 0, ms(1004));
+        assert!(g.allows(3, ms(1004)));
+        // Reader 20 dies: after a second without its credit, reader 10 alone sets the pace.
+        g.credit(10, 5, ms(1500));
+        assert!(!g.allows(6, ms(1500)));
+        assert!(g.allows(6, ms(2004)));
+        assert!(g.allows(7, ms(2004)));
+        assert!(!g.allows(8, ms(2004)));
     }
 
     #[test]

@@ -11,8 +11,13 @@ use serde::{Deserialize, Serialize};
 pub struct ReplayParams {
     /// The recording; relative paths are taken from the launch config's folder. Required.
     pub path: PathBuf,
-    /// Playback speed: 1 = real time, 2 = twice as fast. Default 1.0.
+    /// What paces the replay. Default [`Pacing::Recording`].
+    pub pacing: Pacing,
+    /// Playback speed with [`Pacing::Recording`]: 1 = real time, 2 = twice as fast. Default 1.0.
     pub speed: f64,
+    /// With [`Pacing::Pipeline`]: batches that may be published past the slowest stage reading
+    /// them, `1..=16` (below a reader's 32-batch buffer, so none is lost). Default 4.
+    pub max_in_flight_batches: u64,
     /// Recording time to skip at the start, in seconds. Default 0.
     pub start_offset_s: f64,
     /// Start again at the end (with `start_offset_s`), instead of ending the stream. Default
@@ -37,7 +42,9 @@ impl Default for ReplayParams {
     fn default() -> Self {
         Self {
             path: PathBuf::new(),
+            pacing: Pacing::Recording,
             speed: 1.0,
+            max_in_flight_batches: 4,
             start_offset_s: 0.0,
             loop_playback: false,
             max_events_per_batch: predator_messages::MAX_EVENTS_PER_BATCH,
@@ -47,6 +54,19 @@ impl Default for ReplayParams {
             labels: None,
         }
     }
+}
+
+/// What paces a replay.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pacing {
+    /// The recording's timestamps, at `speed` times real time.
+    #[default]
+    Recording,
+    /// As fast as the pipeline takes it: the next batch goes when every stage reading the events
+    /// (each publishes how far it has got on `dvs/credit`) is at most `max_in_flight_batches`
+    /// behind. Probes do not count. Nothing is lost, whatever the machine's speed.
+    Pipeline,
 }
 
 /// A replay parameter out of range.
@@ -114,6 +134,12 @@ impl ReplayParams {
             return Err(ReplayError::NoPath);
         }
         range("speed", self.speed, 0.001, 1000.0)?;
+        range(
+            "max_in_flight_batches",
+            self.max_in_flight_batches as f64,
+            1.0,
+            16.0,
+        )?;
         range("start_offset_s", self.start_offset_s, 0.0, 1e9)?;
         range(
             "max_events_per_batch",
@@ -160,6 +186,17 @@ mod tests {
         p.speed = 0.0;
         assert_eq!(p.resolve(&dir).unwrap_err().parameter(), "speed");
         p.speed = 2.0;
+        p.max_in_flight_batches = 0;
+        assert_eq!(
+            p.resolve(&dir).unwrap_err().parameter(),
+            "max_in_flight_batches"
+        );
+        p.max_in_flight_batches = 17;
+        assert_eq!(
+            p.resolve(&dir).unwrap_err().parameter(),
+            "max_in_flight_batches"
+        );
+        p.max_in_flight_batches = 4;
         p.resolve(&dir).unwrap();
         assert!(p.path.is_absolute());
         std::fs::remove_dir_all(&dir).unwrap();
