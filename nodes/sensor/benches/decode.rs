@@ -191,8 +191,16 @@ fn main() {
             std::thread::available_parallelism().map_or(2, usize::from)
         );
         println!(
+            "sequential: Aedat4Reader::next_packet on one thread; parallel: \
+             Aedat4Reader::for_each_parallel ({} decoding threads); ratio: the better of the two \
+             over dv-processing",
+            std::thread::available_parallelism()
+                .map_or(2, usize::from)
+                .max(2)
+        );
+        println!(
             "{:<8} {:>12} {:>12} {:>15} {:>10} {:>6}",
-            "packets", "predator", "parallel", "dv-processing", "ratio", "goal"
+            "packets", "sequential", "parallel", "dv-processing", "ratio", "goal"
         );
         for (name, seq, par, peer, goal) in &rows {
             let best = seq.max(*par);

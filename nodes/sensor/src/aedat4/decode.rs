@@ -6,6 +6,7 @@
 use std::io::Read;
 
 use predator_messages::{ApsFrame, DvsEvent, Stamp, APS_MAX_PIXELS};
+use zstd::zstd_safe::DCtx;
 
 use crate::aedat2::{ImuSample, Packet, SpecialEvent};
 
@@ -99,6 +100,8 @@ pub(crate) struct RawPacket {
 pub(crate) struct Scratch {
     decompressed: Vec<u8>,
     spare_frames: Vec<Box<ApsFrame>>,
+    /// The Zstandard context of the fast path, made on first use.
+    zstd: Option<DCtx<'static>>,
 }
 
 /// Decodes `raw` into `out` (cleared first, its frames kept for reuse), adding to `stats`.
@@ -153,26 +156,26 @@ fn decode_into(
     let Scratch {
         decompressed,
         spare_frames,
+        zstd,
     } = scratch;
-    let bytes =
-        decompress(header.compression, &raw.bytes, limit, decompressed).map_err(|failure| {
-            match failure {
-                Failure::TooLarge => Aedat4Error::PacketTooLarge {
-                    offset,
-                    packet,
-                    stream_id,
-                    limit: limit as u64,
-                    decompressed: true,
-                },
-                Failure::Corrupt(reason) => Aedat4Error::Decompression {
-                    offset,
-                    packet,
-                    stream_id,
-                    compression: header.compression,
-                    reason,
-                },
-            }
-        })?;
+    let bytes = decompress(header.compression, &raw.bytes, limit, decompressed, zstd).map_err(
+        |failure| match failure {
+            Failure::TooLarge => Aedat4Error::PacketTooLarge {
+                offset,
+                packet,
+                stream_id,
+                limit: limit as u64,
+                decompressed: true,
+            },
+            Failure::Corrupt(reason) => Aedat4Error::Decompression {
+                offset,
+                packet,
+                stream_id,
+                compression: header.compression,
+                reason,
+            },
+        },
+    )?;
     stats.decompressed_bytes += bytes.len() as u64;
     let invalid = |reason: String| Aedat4Error::InvalidPacket {
         offset,
@@ -226,7 +229,31 @@ enum Failure {
 }
 
 /// The content of `raw`, decompressed into `buf` unless it is stored as it is.
+///
+/// A fast path decodes what DV writes straight into `buf` with reused state; anything it does
+/// not expect (another frame layout, a checksum, corrupt or oversized data) goes to the general
+/// decoder, whose result and error are what this function returns.
 fn decompress<'a>(
+    compression: Compression,
+    raw: &'a [u8],
+    limit: usize,
+    buf: &'a mut Vec<u8>,
+    zstd: &mut Option<DCtx<'static>>,
+) -> Result<&'a [u8], Failure> {
+    let fast = match compression {
+        Compression::None => return Ok(raw),
+        Compression::Lz4 | Compression::Lz4High => lz4_fast(raw, limit, buf),
+        Compression::Zstd | Compression::ZstdHigh => zstd_fast(raw, limit, buf, zstd),
+    };
+    match fast {
+        Some(len) => Ok(&buf[..len]),
+        None => decompress_general(compression, raw, limit, buf),
+    }
+}
+
+/// The general decoders, streaming with fresh state: every frame layout the libraries know,
+/// and their error messages.
+fn decompress_general<'a>(
     compression: Compression,
     raw: &'a [u8],
     limit: usize,
@@ -264,31 +291,183 @@ fn decompress<'a>(
     Ok(buf)
 }
 
-/// Decodes DV events (16 bytes each) of a `width` x `height` stream into jAER coordinates.
-fn decode_events(bytes: &[u8], width: u16, height: u16, out: &mut Packet, stats: &mut Aedat4Stats) {
-    let (w, h) = (i32::from(width), i32::from(height));
-    out.events.reserve(bytes.len() / EVENT_SIZE);
-    let mut skipped = 0;
-    for event in bytes.chunks_exact(EVENT_SIZE) {
-        let [t0, t1, t2, t3, t4, t5, t6, t7, x0, x1, y0, y1, polarity, ..] = *event else {
-            continue;
+/// Magic number of an LZ4 frame.
+const LZ4_MAGIC: u32 = 0x184D_2204;
+/// How far back an LZ4 match reaches.
+const LZ4_WINDOW: usize = 64 * 1024;
+
+/// LZ4 frames without checksums or dictionary (what DV writes: one frame, linked 64 KiB
+/// blocks) decoded block by block into `buf`, each block straight after the previous one so
+/// that the last 64 KiB serve as its dictionary; the content's length, or `None` for anything
+/// else, including more than `limit` bytes of content.
+///
+/// `buf` keeps its length (zeroed once) from packet to packet; the content is `buf[..len]`.
+pub(crate) fn lz4_fast(mut src: &[u8], limit: usize, buf: &mut Vec<u8>) -> Option<usize> {
+    let mut filled = 0;
+    while !src.is_empty() {
+        let [m0, m1, m2, m3, flg, bd, ref rest @ ..] = *src else {
+            return None;
         };
-        let t = i64::from_le_bytes([t0, t1, t2, t3, t4, t5, t6, t7]);
-        let x = i32::from(i16::from_le_bytes([x0, x1]));
-        let y = i32::from(i16::from_le_bytes([y0, y1]));
-        if x < 0 || y < 0 || x >= w || y >= h {
-            skipped += 1;
-            continue;
+        // FLG: version 01, block independence (bit 5) and content size (bit 3) either way; no
+        // block or content checksum, reserved bit or dictionary ID. BD: a block size code 4..=7.
+        if u32::from_le_bytes([m0, m1, m2, m3]) != LZ4_MAGIC
+            || flg & 0b1101_0111 != 0b0100_0000
+            || bd & 0b1000_1111 != 0
+            || bd >> 4 < 4
+        {
+            return None;
         }
-        out.events.push(DvsEvent::new(
-            t,
-            x as u16,
-            (h - 1 - y) as u16,
-            polarity != 0,
-        ));
+        let independent = flg & 0b0010_0000 != 0;
+        let max_block = 1usize << (2 * (bd >> 4) + 8);
+        let (content_size, rest) = if flg & 0b0000_1000 != 0 {
+            let (size, rest) = rest.split_first_chunk::<8>()?;
+            (Some(u64::from_le_bytes(*size)), rest)
+        } else {
+            (None, rest)
+        };
+        let descriptor = &src[4..src.len() - rest.len()];
+        let (&checksum, mut rest) = rest.split_first()?;
+        if (xxh32_short(descriptor) >> 8) as u8 != checksum {
+            return None;
+        }
+        let start = filled;
+        loop {
+            let (word, after) = rest.split_first_chunk::<4>()?;
+            let word = u32::from_le_bytes(*word);
+            if word == 0 {
+                rest = after;
+                break;
+            }
+            let len = (word & 0x7FFF_FFFF) as usize;
+            if len > max_block || len > after.len() {
+                return None;
+            }
+            let (block, after) = after.split_at(len);
+            rest = after;
+            if buf.len() < filled + max_block {
+                buf.resize(filled + max_block, 0);
+            }
+            let (before, room) = buf.split_at_mut(filled);
+            let room = &mut room[..max_block];
+            if word & 0x8000_0000 != 0 {
+                room[..len].copy_from_slice(block);
+                filled += len;
+            } else {
+                let dict = if independent {
+                    &[][..]
+                } else {
+                    &before[start.max(filled.saturating_sub(LZ4_WINDOW))..]
+                };
+                filled += lz4_flex::block::decompress_into_with_dict(block, room, dict).ok()?;
+            }
+            if filled > limit {
+                return None;
+            }
+        }
+        if content_size.is_some_and(|size| size != (filled - start) as u64) {
+            return None;
+        }
+        src = rest;
+    }
+    Some(filled)
+}
+
+/// XXH32 with seed 0 of fewer than 16 bytes (an LZ4 frame descriptor).
+fn xxh32_short(data: &[u8]) -> u32 {
+    const P1: u32 = 0x9E37_79B1;
+    const P2: u32 = 0x85EB_CA77;
+    const P3: u32 = 0xC2B2_AE3D;
+    const P4: u32 = 0x27D4_EB2F;
+    const P5: u32 = 0x1656_67B1;
+    let mut h = P5.wrapping_add(data.len() as u32);
+    let (words, tail) = data.as_chunks::<4>();
+    for word in words {
+        h = h.wrapping_add(u32::from_le_bytes(*word).wrapping_mul(P3));
+        h = h.rotate_left(17).wrapping_mul(P4);
+    }
+    for &byte in tail {
+        h = h.wrapping_add(u32::from(byte).wrapping_mul(P5));
+        h = h.rotate_left(11).wrapping_mul(P1);
+    }
+    h ^= h >> 15;
+    h = h.wrapping_mul(P2);
+    h ^= h >> 13;
+    h = h.wrapping_mul(P3);
+    h ^ (h >> 16)
+}
+
+/// One Zstandard frame that states its content size (what DV writes) decoded in one call into
+/// `buf` with a reused context; the content's length, or `None` for anything else: several
+/// frames, no content size, more than `limit` bytes, a window above the streaming decoder's
+/// bound, an error.
+pub(crate) fn zstd_fast(
+    src: &[u8],
+    limit: usize,
+    buf: &mut Vec<u8>,
+    context: &mut Option<DCtx<'static>>,
+) -> Option<usize> {
+    // Frame header: magic, descriptor; a window descriptor unless single-segment.
+    let [0x28, 0xB5, 0x2F, 0xFD, descriptor, window, ..] = *src else {
+        return None;
+    };
+    let size = zstd::zstd_safe::get_frame_content_size(src).ok()??;
+    let window = if descriptor & 0x20 != 0 {
+        size // single segment: the window is the content
+    } else {
+        let base = 1u64 << (10 + (window >> 3));
+        base + base / 8 * u64::from(window & 7)
+    };
+    if window > 1 << ZSTD_WINDOW_LOG_MAX
+        || size > limit as u64
+        || zstd::zstd_safe::find_frame_compressed_size(src).ok()? != src.len()
+    {
+        return None;
+    }
+    if context.is_none() {
+        *context = DCtx::try_create();
+    }
+    let context = context.as_mut()?;
+    buf.clear();
+    buf.reserve(size as usize);
+    let len = context.decompress(buf, src).ok()?;
+    (len as u64 == size).then_some(len)
+}
+
+/// Decodes DV events (16 bytes each) of a `width` x `height` stream into jAER coordinates.
+///
+/// One pass without branches converts every event, assuming all are inside the sensor; a
+/// packet where one is not is converted again, skipping those.
+fn decode_events(bytes: &[u8], width: u16, height: u16, out: &mut Packet, stats: &mut Aedat4Stats) {
+    let (events, _) = bytes.as_chunks::<EVENT_SIZE>();
+    // DV's coordinates are i16: a negative one is 0x8000 or more as a u16.
+    let (w, h) = (width.min(0x8000), height.min(0x8000));
+    let top = h.wrapping_sub(1);
+    out.events.clear();
+    out.events.resize(events.len(), DvsEvent::default());
+    let mut outside = false;
+    for (target, event) in out.events.iter_mut().zip(events) {
+        let [t0, t1, t2, t3, t4, t5, t6, t7, x0, x1, y0, y1, polarity, ..] = *event;
+        let t = i64::from_le_bytes([t0, t1, t2, t3, t4, t5, t6, t7]);
+        let (x, y) = (u16::from_le_bytes([x0, x1]), u16::from_le_bytes([y0, y1]));
+        outside |= (x >= w) | (y >= h);
+        *target = DvsEvent::new(t, x, top.wrapping_sub(y), polarity != 0);
+    }
+    if outside {
+        out.events.clear();
+        let mut skipped = 0;
+        for event in events {
+            let [t0, t1, t2, t3, t4, t5, t6, t7, x0, x1, y0, y1, polarity, ..] = *event;
+            let t = i64::from_le_bytes([t0, t1, t2, t3, t4, t5, t6, t7]);
+            let (x, y) = (u16::from_le_bytes([x0, x1]), u16::from_le_bytes([y0, y1]));
+            if x >= w || y >= h {
+                skipped += 1;
+                continue;
+            }
+            out.events.push(DvsEvent::new(t, x, top - y, polarity != 0));
+        }
+        stats.skipped.events_out_of_range += skipped;
     }
     stats.dvs_events += out.events.len() as u64;
-    stats.skipped.events_out_of_range += skipped;
 }
 
 /// A zeroed frame on the heap.

@@ -25,6 +25,31 @@ pub(crate) fn read_up_to<R: Read>(input: &mut R, n: u64, out: &mut Vec<u8>) -> i
     input.take(n).read_to_end(out).map(|got| got as u64)
 }
 
+/// Bytes [`read_reusing`] reads before it trusts a claimed size further than memory it holds.
+const GROW: usize = 64 * 1024;
+
+/// [`read_up_to`] straight into `out`'s memory, kept from call to call: only bytes beyond its
+/// earlier length are zeroed first, and beyond its capacity it grows (doubling) only as the
+/// input delivers, so a large `n` that the input does not back allocates little.
+pub(crate) fn read_reusing<R: Read>(
+    input: &mut R,
+    n: usize,
+    out: &mut Vec<u8>,
+) -> io::Result<usize> {
+    let mut filled = 0;
+    let mut end = n.min(out.capacity().max(GROW));
+    loop {
+        out.resize(end, 0);
+        filled += read_full(input, &mut out[filled..end])?;
+        if filled < end || end == n {
+            break;
+        }
+        end = n.min(end.saturating_mul(2));
+    }
+    out.truncate(filled);
+    Ok(filled)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -44,5 +69,29 @@ mod tests {
         assert_eq!(read_up_to(&mut input, 100, &mut out).unwrap(), 12);
         assert_eq!(out, (8..20).collect::<Vec<u8>>());
         assert_eq!(read_full(&mut input, &mut buf).unwrap(), 0);
+    }
+
+    #[test]
+    fn reading_into_a_reused_buffer_gives_exactly_what_arrived() {
+        let data: Vec<u8> = (0..=255).cycle().take(3 * GROW + 5).collect();
+        let mut out = Vec::new();
+        // Longer than the buffer held, then shorter, then a claim the input cannot back.
+        assert_eq!(
+            read_reusing(&mut &data[..], 2 * GROW + 1, &mut out).unwrap(),
+            2 * GROW + 1
+        );
+        assert_eq!(out, data[..2 * GROW + 1]);
+        assert_eq!(read_reusing(&mut &data[7..], 10, &mut out).unwrap(), 10);
+        assert_eq!(out, data[7..17]);
+        let mut input = Dribble {
+            data: &data,
+            interrupt: true,
+        };
+        assert_eq!(
+            read_reusing(&mut input, usize::MAX / 2, &mut out).unwrap(),
+            data.len()
+        );
+        assert_eq!(out, data);
+        assert!(out.capacity() < 16 * data.len());
     }
 }

@@ -7,7 +7,7 @@ use crate::aedat2::Packet;
 use super::decode::{decode, Aedat4Stats, PacketInfo, RawPacket, Scratch};
 use super::error::Aedat4Error;
 use super::header::{parse_header, Aedat4Header};
-use super::io::{read_full, read_up_to};
+use super::io::{read_full, read_reusing};
 
 /// Default of [`Aedat4Options::max_packet_bytes`]: 64 MiB.
 pub const DEFAULT_MAX_PACKET_BYTES: usize = 64 * 1024 * 1024;
@@ -223,12 +223,12 @@ impl<R: Read> Framing<R> {
             });
         }
         let got =
-            read_up_to(&mut self.input, u64::from(size), &mut raw.bytes).map_err(|source| {
+            read_reusing(&mut self.input, size as usize, &mut raw.bytes).map_err(|source| {
                 Aedat4Error::Io {
                     offset: offset + 8,
                     source,
                 }
-            })?;
+            })? as u64;
         if got < u64::from(size) {
             return Err(truncated("packet", u64::from(size) + 8, got + 8));
         }

@@ -463,3 +463,93 @@ fn parallel_matches_sequential_in_order() {
         .unwrap();
     assert_eq!(seen, 10);
 }
+
+/// Bytes that compress somewhat, like events: a counter and some noise.
+fn compressible(len: usize) -> Vec<u8> {
+    let mut state = 7u32;
+    (0..len)
+        .map(|i| {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            if i % 16 < 8 {
+                (i / 160) as u8
+            } else {
+                (state >> 24) as u8 & 3
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn the_lz4_fast_path_decodes_what_the_frame_decoder_does_and_leaves_it_the_rest() {
+    use lz4_flex::frame::{BlockMode, BlockSize, FrameEncoder, FrameInfo};
+    let content = compressible(300_000);
+    let encode = |info: FrameInfo, content: &[u8]| {
+        let mut encoder = FrameEncoder::with_frame_info(info, Vec::new());
+        encoder.write_all(content).unwrap();
+        encoder.finish().unwrap()
+    };
+    let linked = || FrameInfo::new().block_mode(BlockMode::Linked);
+    let mut buf = Vec::new();
+    // DV's layout (linked 64 KiB blocks), independent blocks, bigger blocks, a content size,
+    // two frames, and nothing at all.
+    let mut two = encode(linked(), &content[..1000]);
+    two.extend(encode(linked(), &content[1000..]));
+    for frame in [
+        encode(linked(), &content),
+        encode(FrameInfo::new(), &content),
+        encode(linked().block_size(BlockSize::Max256KB), &content),
+        encode(linked().content_size(Some(content.len() as u64)), &content),
+        two,
+    ] {
+        let len = decode::lz4_fast(&frame, DEFAULT_MAX_PACKET_BYTES, &mut buf);
+        assert_eq!(len, Some(content.len()));
+        assert!(buf[..content.len()] == content[..]);
+    }
+    assert_eq!(decode::lz4_fast(&[], 100, &mut buf), Some(0));
+    // Checksums, a wrong content size, the limit, a cut frame, a bad header checksum: the
+    // general decoder's turn.
+    let frame = encode(linked(), &content);
+    let mut bad_hc = frame.clone();
+    bad_hc[6] ^= 1;
+    // The descriptor of a 4-byte content, the blocks of a 5-byte one.
+    let mut wrong_size = encode(linked().content_size(Some(4)), &content[..4]);
+    wrong_size.truncate(15);
+    wrong_size.extend(&encode(linked().content_size(Some(5)), &content[..5])[15..]);
+    for refused in [
+        encode(linked().block_checksums(true), &content),
+        encode(linked().content_checksum(true), &content),
+        wrong_size,
+        frame[..frame.len() - 1].to_vec(),
+        bad_hc,
+    ] {
+        assert_eq!(
+            decode::lz4_fast(&refused, DEFAULT_MAX_PACKET_BYTES, &mut buf),
+            None
+        );
+    }
+    assert_eq!(decode::lz4_fast(&frame, content.len() - 1, &mut buf), None);
+}
+
+#[test]
+fn the_zstd_fast_path_takes_one_frame_with_its_size_and_leaves_it_the_rest() {
+    let content = compressible(300_000);
+    let frame = zstd::bulk::compress(&content, 3).unwrap();
+    let (mut buf, mut context) = (Vec::new(), None);
+    for _ in 0..2 {
+        let len = decode::zstd_fast(&frame, DEFAULT_MAX_PACKET_BYTES, &mut buf, &mut context);
+        assert_eq!(len, Some(content.len()));
+        assert!(buf == content);
+    }
+    let mut two = frame.clone();
+    two.extend(zstd::bulk::compress(b"more", 3).unwrap());
+    let mut streamed = Vec::new();
+    let mut encoder = zstd::stream::write::Encoder::new(&mut streamed, 3).unwrap();
+    encoder.write_all(&content).unwrap();
+    encoder.finish().unwrap();
+    for refused in [two, streamed, frame[..frame.len() - 1].to_vec()] {
+        let len = decode::zstd_fast(&refused, DEFAULT_MAX_PACKET_BYTES, &mut buf, &mut context);
+        assert_eq!(len, None);
+    }
+    let len = decode::zstd_fast(&frame, content.len() - 1, &mut buf, &mut context);
+    assert_eq!(len, None);
+}
