@@ -115,7 +115,15 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
                     tracing::warn!(reason = ?cmd.stop_reason, "safety stop");
                 }
                 world.sent = Some((cmd.linear_mps, cmd.angular_radps, now));
-                let origin = world.prey.map(|(_, s)| s).unwrap_or_default();
+                // The origin of the newest position used; with none, the decision is its own
+                // origin (latency from a sensor that never spoke would be meaningless).
+                let origin = world.prey.map_or(
+                    Stamp {
+                        origin_host_ns: now,
+                        ..Stamp::default()
+                    },
+                    |(_, s)| s,
+                );
                 state_out.publish(&origin, |m| fill_state(m, &cmd, &world, now))?;
             }
             Ok(Flow::Continue)
