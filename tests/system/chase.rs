@@ -23,9 +23,10 @@ use crate::harness::*;
 /// The deadline the issue sets: from the inferencer's death to zero velocity on the wire.
 const STOP_WITHIN: Duration = Duration::from_millis(250);
 
-/// A DDS domain for one test: tests in this process and other test processes stay apart.
+/// A DDS domain for one test: tests in this process and other test processes stay apart, and
+/// away from domain 0, where a developer's own ROS 2 nodes live.
 fn private_domain(slot: u16) -> u16 {
-    (std::process::id() % 50) as u16 * 4 + slot
+    120 + (std::process::id() % 25) as u16 * 4 + slot
 }
 
 /// The scripted inferencer example, built beside the test binary by `cargo test`.
