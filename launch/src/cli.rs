@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 
 /// predator: a robot that chases another robot with an event camera.
 ///
@@ -128,28 +128,7 @@ pub enum Command {
     /// live stage) and write the CNN inputs as PNG images (one each, and grid.png), or with
     /// --json one JSON object per input per line (with the ground-truth class when a
     /// TargetLabeler file lies beside the recording).
-    Frames {
-        /// The recording (AEDAT 2.0 as jAER writes it, 3.1 or 4.0).
-        recording: PathBuf,
-        /// Folder for the PNG images.
-        #[arg(long, value_name = "DIR")]
-        out: Option<PathBuf>,
-        /// One JSON object per CNN input per line on stdout.
-        #[arg(long)]
-        json: bool,
-        /// Take the accumulator parameters from this launch config.
-        #[arg(long, value_name = "FILE")]
-        config: Option<PathBuf>,
-        /// The accumulator node of that config.
-        #[arg(long, default_value = "accumulator")]
-        node: String,
-        /// The TargetLabeler file (default: `<recording>-targets.txt` beside it, if present).
-        #[arg(long, value_name = "FILE")]
-        labels: Option<PathBuf>,
-        /// Stop after N inputs.
-        #[arg(long, value_name = "N")]
-        max: Option<u64>,
-    },
+    Frames(FramesArgs),
     /// Recordings: look inside one, or make one.
     Recording {
         /// What to do with recordings.
@@ -164,4 +143,29 @@ pub enum Command {
         /// The stage.
         stage: String,
     },
+}
+
+/// The flags of `predator frames`.
+#[derive(Debug, Args)]
+pub struct FramesArgs {
+    /// The recording (AEDAT 2.0 as jAER writes it, 3.1 or 4.0).
+    pub recording: PathBuf,
+    /// Folder for the PNG images.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// One JSON object per CNN input per line on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Take the accumulator parameters from this launch config.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// The accumulator node of that config.
+    #[arg(long, default_value = "accumulator")]
+    pub node: String,
+    /// The TargetLabeler file (default: `<recording>-targets.txt` beside it, if present).
+    #[arg(long, value_name = "FILE")]
+    pub labels: Option<PathBuf>,
+    /// Stop after N inputs.
+    #[arg(long, value_name = "N")]
+    pub max: Option<u64>,
 }

@@ -170,14 +170,18 @@ impl LaunchConfig {
 
 /// Reads and checks the launch config at `path`.
 pub fn load(path: &Path) -> Result<LaunchConfig, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+    parse(path, &read(path)?)
+}
+
+/// The text of the file at `path`, or an error at its line 1.
+fn read(path: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|e| ConfigError {
         path: path.display().to_string(),
         line: 1,
         column: 1,
         key: "(file)".into(),
         message: format!("cannot read: {e}"),
-    })?;
-    parse(path, &text)
+    })
 }
 
 /// Checks the launch config `text`, read from `path` (used for messages and relative paths).
@@ -293,13 +297,7 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
 /// iceoryx2 ignores keys it does not know; a typo there would silently keep a default. Every key
 /// of the file must exist in iceoryx2's own default config, with a value of the same kind.
 fn check_iceoryx2_file(path: &Path) -> Result<(), ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-        path: path.display().to_string(),
-        line: 1,
-        column: 1,
-        key: "(file)".into(),
-        message: format!("cannot read: {e}"),
-    })?;
+    let text = read(path)?;
     let ctx = Ctx { path, text: &text };
     let doc = DeTable::parse(&text).map_err(|e| ctx.toml_error(None, e))?;
     let defaults = toml::Table::try_from(iceoryx2::config::Config::default()).map_err(|e| {

@@ -105,23 +105,7 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
             }
             result
         }
-        Command::Frames {
-            recording,
-            out,
-            json,
-            config,
-            node,
-            labels,
-            max,
-        } => command::frames::run(&command::frames::FramesOptions {
-            recording,
-            out,
-            json,
-            config,
-            node,
-            labels,
-            max,
-        }),
+        Command::Frames(args) => command::frames::run(&args),
         Command::Recording { command } => match command {
             cli::RecordingCommand::Info { file, json } => {
                 command::recording::print_info(&file, json)

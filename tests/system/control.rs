@@ -12,12 +12,7 @@ fn restart_changes_that_nodes_pid_only_and_applies_its_new_params() {
 
     // Change a parameter in the file, then restart only that node.
     s.write("p.toml", &pipeline_config(1.0, 3000));
-    let out = run(&["restart", "accumulator", "--name", &s.name]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(&["restart", "accumulator", "--name", &s.name]);
     let after = status(&s.name).unwrap();
     assert_ne!(
         pid_of(&after, "accumulator"),
@@ -25,11 +20,9 @@ fn restart_changes_that_nodes_pid_only_and_applies_its_new_params() {
     );
     assert_ne!(pid_of(&after, "accumulator"), 0);
     assert_eq!(pid_of(&after, "sensor"), pid_of(&before, "sensor"));
-    let counts = wait_for("CNN inputs with the new parameter", || {
-        let c = probe(&s.name, "cnn/input", 1)[0]["event_count"].as_u64();
-        (c == Some(3001)).then_some(c)
+    wait_for("CNN inputs with the new parameter", || {
+        (probe(&s.name, "cnn/input", 1)[0]["event_count"] == 3001).then_some(())
     });
-    assert_eq!(counts, Some(3001));
 
     let out = run(&["restart", "nosuchnode", "--name", &s.name]);
     assert!(!out.status.success());
@@ -51,12 +44,7 @@ fn stop_leaves_no_process_and_no_iceoryx2_file_of_the_instance() {
         pid_of(&st, "accumulator"),
         l.pid() as u64,
     ];
-    let out = run(&["stop", "--name", &s.name]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(&["stop", "--name", &s.name]);
     let out = l.wait_exit();
     assert!(out.status.success());
     for pid in pids {
@@ -145,7 +133,7 @@ fn a_node_that_ignores_sigterm_is_killed_after_the_stop_timeout() {
     let mut l = Launch::start(&cfg, &s.name, &[]);
     let st = l.wait_running(&["sensor", "accumulator", "stubborn"]);
     let stubborn = pid_of(&st, "stubborn");
-    assert!(run(&["stop", "--name", &s.name]).status.success());
+    run_ok(&["stop", "--name", &s.name]);
     assert!(l.wait_exit().status.success());
     assert!(!alive(stubborn), "the stubborn node survived");
     assert_eq!(instance_files(&s.name), Vec::<std::path::PathBuf>::new());

@@ -172,9 +172,43 @@ pub fn run(args: &[&str]) -> Output {
     predator().args(args).output().unwrap()
 }
 
+/// Runs `predator ARGS` to completion and asserts that it succeeded (its stderr when not).
+pub fn run_ok(args: &[&str]) -> Output {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "predator {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// The peer Python (`PREDATOR_PEER_PYTHON`, default `.venv/bin/python`) if it runs `import`;
+/// None (the test is skipped, with a note) when it does not, unless `PREDATOR_REQUIRE_PEERS=1`.
+/// `packages` is what to pip-install for it.
+pub fn peer_python(import: &str, packages: &str) -> Option<PathBuf> {
+    let python = std::env::var_os("PREDATOR_PEER_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python"));
+    let works = Command::new(&python)
+        .args(["-c", import])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if works {
+        return Some(python);
+    }
+    assert!(
+        std::env::var("PREDATOR_REQUIRE_PEERS").as_deref() != Ok("1"),
+        "PREDATOR_REQUIRE_PEERS=1 but `{import}` fails: python3 -m venv .venv && .venv/bin/pip install {packages}"
+    );
+    eprintln!("skipped: `{import}` fails (pip install {packages}; set PREDATOR_REQUIRE_PEERS=1 to require it)");
+    None
+}
+
 /// `predator probe SERVICE --json --count N --name NAME`: the parsed lines.
 pub fn probe(name: &str, service: &str, count: u64) -> Vec<Value> {
-    let out = run(&[
+    let out = run_ok(&[
         "probe",
         service,
         "--json",
@@ -183,11 +217,6 @@ pub fn probe(name: &str, service: &str, count: u64) -> Vec<Value> {
         "--name",
         name,
     ]);
-    assert!(
-        out.status.success(),
-        "probe {service} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     json_lines(&out.stdout)
 }
 

@@ -30,7 +30,7 @@ fn two_instances_run_side_by_side_without_seeing_each_others_data() {
     }
     // Stopping one leaves the other untouched.
     let before = status(&b.name).unwrap();
-    assert!(run(&["stop", "--name", &a.name]).status.success());
+    run_ok(&["stop", "--name", &a.name]);
     assert!(la.wait_exit().status.success());
     let after = status(&b.name).unwrap();
     assert_eq!(pid_of(&after, "sensor"), pid_of(&before, "sensor"));

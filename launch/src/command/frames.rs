@@ -2,7 +2,6 @@
 //! same default parameters as the live stage, writing the CNN inputs as pictures or JSON lines.
 
 use std::io::{BufReader, IsTerminal, Write};
-use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
@@ -13,32 +12,15 @@ use predator_sensor::labels::{parse_labels, Labels};
 use predator_sensor::recording::Recording;
 use serde_json::json;
 
+use crate::cli::FramesArgs;
 use crate::config::{self, NodeKind};
 use crate::images::{self, Grid};
 use crate::truth::{self, SizeThresholds};
 
-/// Options of `predator frames`.
-pub struct FramesOptions {
-    /// The recording (AEDAT 2.0, 3.1 or 4.0).
-    pub recording: PathBuf,
-    /// Folder for the PNG images (one per input, and grid.png).
-    pub out: Option<PathBuf>,
-    /// One JSON object per CNN input per line on stdout.
-    pub json: bool,
-    /// Take the accumulator parameters from this launch config ...
-    pub config: Option<PathBuf>,
-    /// ... from this node of it.
-    pub node: String,
-    /// A TargetLabeler file (default: the one beside the recording, if any).
-    pub labels: Option<PathBuf>,
-    /// Stop after this many inputs.
-    pub max: Option<u64>,
-}
-
 /// Inputs shown in grid.png.
 const GRID_TILES: usize = 100;
 
-fn params(opts: &FramesOptions) -> anyhow::Result<AccumulatorParams> {
+fn params(opts: &FramesArgs) -> anyhow::Result<AccumulatorParams> {
     let Some(path) = &opts.config else {
         return Ok(AccumulatorParams::default());
     };
@@ -75,7 +57,7 @@ impl Truth {
 }
 
 /// Runs `predator frames`.
-pub fn run(opts: &FramesOptions) -> anyhow::Result<()> {
+pub fn run(opts: &FramesArgs) -> anyhow::Result<()> {
     let params = params(opts)?;
     let size = std::fs::metadata(&opts.recording)
         .map(|m| m.len())

@@ -353,7 +353,6 @@ impl StageNode<ipc::Service> {
 
         tracing::info!(node = %self.name, instance = %self.instance.name(), "stage running");
         let mut failure = None;
-        let mut finished = false;
         let outcome = waitset.wait_and_process(|id| {
             let mut step = || -> Result<Flow, RuntimeError> {
                 for (i, guard) in guards.iter().enumerate() {
@@ -386,10 +385,7 @@ impl StageNode<ipc::Service> {
             };
             match step() {
                 Ok(Flow::Continue) => CallbackProgression::Continue,
-                Ok(Flow::Stop) => {
-                    finished = true;
-                    CallbackProgression::Stop
-                }
+                Ok(Flow::Stop) => CallbackProgression::Stop,
                 Err(e) => {
                     failure = Some(e);
                     CallbackProgression::Stop
@@ -405,7 +401,6 @@ impl StageNode<ipc::Service> {
                 tracing::info!(node = %self.name, "stopping on signal");
                 Ok(Stop::Signal)
             }
-            Ok(_) if finished => Ok(Stop::Finished),
             Ok(_) => Ok(Stop::Finished),
             Err(e) => Err(RuntimeError::iox("wait in", &self.name, e)),
         }

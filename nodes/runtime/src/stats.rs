@@ -154,11 +154,11 @@ impl Counters {
         stats.stale = self.stale.get();
         stats.rejected = self.rejected.get();
         // A node that publishes reports latency at its output; a sink at its input.
-        let out_lat = self.out_latency.borrow();
+        let (out_lat, in_lat) = (self.out_latency.borrow(), self.in_latency.borrow());
         let window = if out_lat.is_empty() {
-            self.in_latency.borrow().clone()
+            &in_lat
         } else {
-            out_lat.clone()
+            &out_lat
         };
         stats.last_latency_us = window.last();
         stats.p99_latency_us = window.quantile(0.99);
