@@ -18,22 +18,14 @@ use predator_controller::ros::{msg::LaserScan, ControllerLink, RobotLink, Ros2Pa
 use predator_messages::{topic, CnnOutput, Stamp, CNN_OUTPUTS};
 use predator_runtime::{clock, Instance, StageNode};
 
-fn scan() -> LaserScan {
-    LaserScan {
-        angle_min: -std::f32::consts::PI,
-        angle_increment: 2.0 * std::f32::consts::PI / 360.0,
-        range_min: 0.05,
-        range_max: 30.0,
-        ranges: vec![8.0; 360],
-        ..LaserScan::default()
-    }
-}
+/// A Twist at the robot: arrival time (host ns), linear and angular velocity.
+type Arrival = (u64, f64, f64);
 
-/// A robot in a thread: scans at 20 Hz, and every Twist's arrival time (host ns) on a channel.
+/// A robot in a thread: scans at 20 Hz, and every Twist with its arrival time on a channel.
 fn robot(
     domain: u16,
     stop: mpsc::Receiver<()>,
-) -> (mpsc::Receiver<u64>, std::thread::JoinHandle<()>) {
+) -> (mpsc::Receiver<Arrival>, std::thread::JoinHandle<()>) {
     let (tx, rx) = mpsc::channel();
     let handle = std::thread::spawn(move || {
         let params = Ros2Params {
@@ -46,12 +38,15 @@ fn robot(
         while matches!(stop.try_recv(), Err(mpsc::TryRecvError::Empty)) {
             if Instant::now() >= next_scan {
                 next_scan += Duration::from_millis(50);
-                link.send_scan(scan()).unwrap();
+                link.send_scan(LaserScan::all_around(360, 8.0)).unwrap();
             }
             let wait = next_scan.saturating_duration_since(Instant::now());
             let mut got = link.wait_cmd_vel(wait);
-            while got.is_some() {
-                if tx.send(clock::now_host_ns()).is_err() {
+            while let Some(t) = got {
+                if tx
+                    .send((clock::now_host_ns(), t.linear.x, t.angular.z))
+                    .is_err()
+                {
                     return;
                 }
                 got = link.take_cmd_vel();
@@ -79,12 +74,14 @@ fn stats(mut v: Vec<f64>) -> Stats {
     }
 }
 
-fn drain(rx: &mpsc::Receiver<u64>) {
+fn drain(rx: &mpsc::Receiver<Arrival>) {
     while rx.try_recv().is_ok() {}
 }
 
-/// The chain: CNN output -> extractor -> controller -> DDS -> robot, in µs per output.
-fn chain(samples: usize, domain: u16) -> Vec<f64> {
+/// The chain: CNN output -> extractor -> controller -> DDS -> robot, in µs per output; then, in
+/// ms, how long after the last CNN output of a 100 Hz stream the robot got zero velocity (the
+/// perception deadline is 200 ms), over `stops` trials.
+fn chain(samples: usize, stops: usize, domain: u16) -> (Vec<f64>, Vec<f64>) {
     let name = format!("bchase{}", std::process::id());
     let dir = std::env::temp_dir().join(format!("predator-bench-{name}"));
     std::fs::create_dir_all(&dir).unwrap();
@@ -151,13 +148,37 @@ fn chain(samples: usize, domain: u16) -> Vec<f64> {
         // C:S and C:M by turns: the command changes every time.
         let sent = publish(if i % 2 == 0 { 3 } else { 4 }, t_us);
         match twists.recv_timeout(Duration::from_secs(1)) {
-            Ok(at) => lat.push(at.saturating_sub(sent) as f64 / 1000.0),
+            Ok((at, _, _)) => lat.push(at.saturating_sub(sent) as f64 / 1000.0),
             Err(_) => lost += 1,
         }
         std::thread::sleep(Duration::from_millis(3));
     }
     if lost > 0 {
         eprintln!("warning: {lost} outputs got no Twist within 1 s");
+    }
+
+    // The pipeline dies: a stream of outputs stops, and the robot must get zero velocity.
+    let mut stop_ms = Vec::with_capacity(stops);
+    for _ in 0..stops {
+        let mut last = 0;
+        for _ in 0..30 {
+            t_us += 10_000;
+            last = publish(4, t_us);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        drain(&twists);
+        loop {
+            match twists.recv_timeout(Duration::from_secs(5)) {
+                Ok((at, v, w)) if v == 0.0 && w == 0.0 => {
+                    stop_ms.push(at.saturating_sub(last) as f64 / 1e6);
+                    break;
+                }
+                Ok(_) => {}
+                Err(_) => panic!("no zero velocity within 5 s of the last CNN output"),
+            }
+        }
+        // Let the safety stop settle before the next trial.
+        std::thread::sleep(Duration::from_millis(300));
     }
     drop(stop_tx);
     robot_thread.join().unwrap();
@@ -166,7 +187,7 @@ fn chain(samples: usize, domain: u16) -> Vec<f64> {
         .status();
     let _ = launcher.wait();
     let _ = std::fs::remove_dir_all(&dir);
-    lat
+    (lat, stop_ms)
 }
 
 /// A bare ros2-client hop: a Twist published to its arrival at the robot, in µs.
@@ -192,7 +213,7 @@ fn bare_dds(samples: usize, domain: u16) -> Vec<f64> {
         drain(&twists);
         let sent = clock::now_host_ns();
         controller.send(i as f64 * 1e-3, 0.0).unwrap();
-        if let Ok(at) = twists.recv_timeout(Duration::from_secs(1)) {
+        if let Ok((at, _, _)) = twists.recv_timeout(Duration::from_secs(1)) {
             lat.push(at.saturating_sub(sent) as f64 / 1000.0);
         }
         std::thread::sleep(Duration::from_millis(3));
@@ -210,12 +231,14 @@ fn main() {
     let quick = args.iter().any(|a| a == "--quick");
     let json = args.iter().any(|a| a == "--json");
     let samples = if quick { 200 } else { 2000 };
+    let stops = if quick { 3 } else { 20 };
     // A domain no test or other bench run is likely to use at the same time.
     let domain = 200 + (std::process::id() % 30) as u16;
     predator_runtime::logging::init("bench");
 
     eprintln!("chase: {samples} CNN outputs through extractor and controller ...");
-    let chain = stats(chain(samples, domain));
+    let (chain, stop_ms) = chain(samples, stops, domain);
+    let (chain, stop) = (stats(chain), stats(stop_ms));
     eprintln!("bare ros2-client Twist hop: {samples} ...");
     let bare = stats(bare_dds(samples, domain + 1));
 
@@ -238,12 +261,18 @@ fn main() {
         "\nthe two iceoryx2 hops and both stages add {:.0} µs at the median over the bare DDS hop",
         chain.p50 - bare.p50
     );
+    println!(
+        "\nperception dies (a 100 Hz CNN stream stops): zero velocity at the robot after \
+         p50 {:.1} ms, max {:.1} ms over {} trials (deadline 200 ms; the issue's limit 250 ms)",
+        stop.p50, stop.max, stop.n
+    );
     if json {
         println!(
             "{}",
             serde_json::json!({
                 "chain_us": {"n": chain.n, "p50": chain.p50, "p99": chain.p99, "max": chain.max},
                 "bare_dds_us": {"n": bare.n, "p50": bare.p50, "p99": bare.p99, "max": bare.max},
+                "stop_ms": {"n": stop.n, "p50": stop.p50, "max": stop.max},
             })
         );
     }

@@ -6,16 +6,15 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc, Mutex};
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
-use predator_controller::field::ScanView;
 use predator_controller::fsm::{Controller, Inputs, Prey};
 use predator_controller::ros::msg::{LaserScan, Twist};
 use predator_controller::ros::{RobotLink, Ros2Params};
 use predator_controller::ControllerParams;
 use predator_extractor::{Extractor, ExtractorParams};
-use predator_messages::{CnnOutput, CNN_OUTPUTS, CNN_OUTPUT_NAMES, POSITION_HAS_DISTANCE};
+use predator_messages::{CnnOutput, CNN_OUTPUTS, CNN_OUTPUT_NAMES};
 use serde_json::Value;
 
 use crate::harness::*;
@@ -80,17 +79,10 @@ domain_id = {domain}
     )
 }
 
-/// Rays of the test robot's laser: 360 from -pi, counter-clockwise, every one `range` m.
+/// The test robot's laser: 360 rays from -pi, counter-clockwise, every one `range` m (as the
+/// Cyclone robot's `clear`).
 fn open_scan(range: f32) -> LaserScan {
-    LaserScan {
-        angle_min: -std::f32::consts::PI,
-        angle_max: std::f32::consts::PI - 2.0 * std::f32::consts::PI / 360.0,
-        angle_increment: 2.0 * std::f32::consts::PI / 360.0,
-        range_min: 0.05,
-        range_max: 30.0,
-        ranges: vec![range; 360],
-        ..LaserScan::default()
-    }
+    LaserScan::all_around(360, range)
 }
 
 /// A robot on ros2-client in a thread of this process: publishes scans at 20 Hz while
@@ -260,27 +252,6 @@ fn a_dead_inferencer_or_a_silent_laser_stops_the_robot() {
     assert!(zero(&t), "the last Twist was not zero: {t:?}");
 }
 
-/// The Python with `cyclonedds`, or None (the test is skipped) when it is missing, unless
-/// `PREDATOR_REQUIRE_PEERS=1`.
-fn cyclone_python() -> Option<PathBuf> {
-    let python = std::env::var_os("PREDATOR_PEER_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python"));
-    let works = Command::new(&python)
-        .args(["-c", "import cyclonedds.domain"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if works {
-        return Some(python);
-    }
-    assert!(
-        std::env::var("PREDATOR_REQUIRE_PEERS").as_deref() != Ok("1"),
-        "PREDATOR_REQUIRE_PEERS=1 but cyclonedds is missing: .venv/bin/pip install cyclonedds"
-    );
-    eprintln!("skipped: cyclonedds not installed (set PREDATOR_REQUIRE_PEERS=1 to require it)");
-    None
-}
-
 /// The Cyclone DDS robot process and its output lines.
 struct CycloneRobot {
     child: Child,
@@ -381,13 +352,7 @@ impl Expected {
             out.stamp.origin_t_us = i * 10_000;
             position = extractor.push(&out, 0).unwrap().or(position);
         }
-        let p = position.unwrap();
-        let prey = Prey {
-            side: p.side,
-            size: p.size,
-            bearing_deg: p.bearing_deg,
-            distance_m: (p.flags & POSITION_HAS_DISTANCE != 0).then_some(p.distance_m),
-        };
+        let prey = Prey::from_position(&position.unwrap());
         let params = ControllerParams::default();
         let controller = Controller::new(&params.fsm, &params.field, &params.safety).unwrap();
         Self {
@@ -401,17 +366,10 @@ impl Expected {
         let mut last = (f64::NAN, f64::NAN);
         for _ in 0..5 {
             self.now += Duration::from_millis(10);
-            let view = ScanView {
-                angle_min_rad: scan.angle_min,
-                angle_increment_rad: scan.angle_increment,
-                range_min_m: scan.range_min,
-                range_max_m: scan.range_max,
-                ranges_m: &scan.ranges,
-            };
             let c = self.controller.step(&Inputs {
                 now: self.now,
                 prey: Some((self.prey, Duration::from_millis(1))),
-                scan: Some((view, Duration::from_millis(1))),
+                scan: Some((scan.view(), Duration::from_millis(1))),
                 odom_yaw_rad: None,
             });
             last = (c.linear_mps, c.angular_radps);
@@ -436,7 +394,7 @@ fn obstacle_scan(d: f32, bearing_deg: f64, width_deg: f64) -> LaserScan {
 
 #[test]
 fn a_cyclone_dds_robot_gets_the_commands_the_libraries_compute() {
-    let Some(python) = cyclone_python() else {
+    let Some(python) = peer_python("import cyclonedds.domain", "cyclonedds") else {
         return;
     };
     let s = Scratch::new("cyclone");
@@ -445,20 +403,17 @@ fn a_cyclone_dds_robot_gets_the_commands_the_libraries_compute() {
     let mut robot = CycloneRobot::start(&python, domain);
     let mut launch = Launch::start(&config, &s.name, &[]);
     launch.wait_running(&["inferencer", "extractor", "controller"]);
-    let expected = Mutex::new(Expected::new("L:M"));
+    let mut expected = Expected::new("L:M");
 
     // Open space, prey on the left: approach turning left, values exactly the libraries'.
-    let approach = expected.lock().unwrap().command(&open_scan(8.0));
+    let approach = expected.command(&open_scan(8.0));
     assert!(approach.0 > 0.0 && approach.1 > 0.0, "{approach:?}");
     robot.wait_steady("clear", approach, 10);
 
     // A wall 0.5 m ahead (inside the 0.7 m safety zone): stop and turn away.
     let line = "obstacle 0.5 0 40";
     robot.say(line);
-    let avoid = expected
-        .lock()
-        .unwrap()
-        .command(&obstacle_scan(0.5, 0.0, 40.0));
+    let avoid = expected.command(&obstacle_scan(0.5, 0.0, 40.0));
     assert_eq!(avoid.0, 0.0, "{avoid:?}");
     assert!(avoid.1 != 0.0, "{avoid:?}");
     robot.wait_steady(line, avoid, 10);

@@ -265,6 +265,19 @@ pub struct Prey {
     pub distance_m: Option<f32>,
 }
 
+impl Prey {
+    /// The prey as the extractor's `position` gives it (its distance only when flagged valid).
+    pub fn from_position(position: &predator_messages::PreyPosition) -> Self {
+        Self {
+            side: position.side,
+            size: position.size,
+            bearing_deg: position.bearing_deg,
+            distance_m: (position.flags & predator_messages::POSITION_HAS_DISTANCE != 0)
+                .then_some(position.distance_m),
+        }
+    }
+}
+
 /// What one [`Controller::step`] sees.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inputs<'a> {

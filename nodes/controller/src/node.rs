@@ -4,10 +4,9 @@
 use std::time::Duration;
 
 use iceoryx2::prelude::ipc;
-use predator_messages::{topic, ControllerState, PreyPosition, Stamp, POSITION_HAS_DISTANCE};
+use predator_messages::{topic, ControllerState, PreyPosition, Stamp};
 use predator_runtime::{clock, Flow, RuntimeError, StageNode, Wake};
 
-use crate::field::ScanView;
 use crate::fsm::{Command, Controller, Inputs, Prey, StopReason};
 use crate::params::ControllerParams;
 use crate::ros::{msg::LaserScan, ControllerLink};
@@ -40,15 +39,6 @@ struct World {
     odom_yaw_rad: Option<f64>,
     /// Last command sent and when.
     sent: Option<(f64, f64, u64)>,
-}
-
-fn prey_of(p: &PreyPosition) -> Prey {
-    Prey {
-        side: p.side,
-        size: p.size,
-        bearing_deg: p.bearing_deg,
-        distance_m: (p.flags & POSITION_HAS_DISTANCE != 0).then_some(p.distance_m),
-    }
 }
 
 fn age(now_ns: u64, then_ns: u64) -> Duration {
@@ -90,7 +80,7 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
             let mut fresh = false;
             if wake == Wake::Input(0) {
                 positions.drain(MAX_POSITIONS_PER_WAKE, |p| {
-                    world.prey = Some((prey_of(p), p.stamp));
+                    world.prey = Some((Prey::from_position(p), p.stamp));
                     fresh = true;
                 })?;
             }
@@ -145,18 +135,7 @@ fn decide(
     if let Some(odom) = link.take_odom() {
         world.odom_yaw_rad = Some(odom.pose.pose.orientation.yaw());
     }
-    let scan = world.scan.as_ref().map(|(s, at)| {
-        (
-            ScanView {
-                angle_min_rad: s.angle_min,
-                angle_increment_rad: s.angle_increment,
-                range_min_m: s.range_min,
-                range_max_m: s.range_max,
-                ranges_m: &s.ranges,
-            },
-            age(now, *at),
-        )
-    });
+    let scan = world.scan.as_ref().map(|(s, at)| (s.view(), age(now, *at)));
     let inputs = Inputs {
         now: Duration::from_nanos(now),
         prey: world

@@ -207,6 +207,34 @@ pub mod msg {
         pub intensities: Vec<f32>,
     }
     impl ros2_client::Message for LaserScan {}
+
+    impl LaserScan {
+        /// A full turn of `rays` rays from -pi, counter-clockwise, each returning `range_m`
+        /// (valid ranges 0.05..=30 m): open space, for test robots and benchmarks.
+        pub fn all_around(rays: usize, range_m: f32) -> Self {
+            let step = 2.0 * std::f32::consts::PI / rays as f32;
+            Self {
+                angle_min: -std::f32::consts::PI,
+                angle_max: std::f32::consts::PI - step,
+                angle_increment: step,
+                range_min: 0.05,
+                range_max: 30.0,
+                ranges: vec![range_m; rays],
+                ..Self::default()
+            }
+        }
+
+        /// The scan as the potential field reads it.
+        pub fn view(&self) -> crate::field::ScanView<'_> {
+            crate::field::ScanView {
+                angle_min_rad: self.angle_min,
+                angle_increment_rad: self.angle_increment,
+                range_min_m: self.range_min,
+                range_max_m: self.range_max,
+                ranges_m: &self.ranges,
+            }
+        }
+    }
 }
 
 use msg::{LaserScan, Odometry, Twist};
@@ -482,17 +510,26 @@ impl SpinningNode {
         self.node.as_mut().expect("the node lives until drop")
     }
 
+    fn topic(
+        &mut self,
+        topic: &Name,
+        type_name: (&str, &str),
+        qos: &QosProfile,
+    ) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
+        self.node()
+            .create_topic(topic, MessageTypeName::new(type_name.0, type_name.1), qos)
+            .map_err(create(format!("topic {topic}")))
+    }
+
     fn publisher<M: Message>(
         &mut self,
         topic: &Name,
         type_name: (&str, &str),
         qos: &QosProfile,
     ) -> Result<Publisher<M>, RosError> {
-        let node = self.node();
-        let t = node
-            .create_topic(topic, MessageTypeName::new(type_name.0, type_name.1), qos)
-            .map_err(create(format!("topic {topic}")))?;
-        node.create_publisher(&t, None)
+        let t = self.topic(topic, type_name, qos)?;
+        self.node()
+            .create_publisher(&t, None)
             .map_err(create(format!("publisher on {topic}")))
     }
 
@@ -502,11 +539,9 @@ impl SpinningNode {
         type_name: (&str, &str),
         qos: &QosProfile,
     ) -> Result<Subscription<M>, RosError> {
-        let node = self.node();
-        let t = node
-            .create_topic(topic, MessageTypeName::new(type_name.0, type_name.1), qos)
-            .map_err(create(format!("topic {topic}")))?;
-        node.create_subscription(&t, None)
+        let t = self.topic(topic, type_name, qos)?;
+        self.node()
+            .create_subscription(&t, None)
             .map_err(create(format!("subscription to {topic}")))
     }
 }

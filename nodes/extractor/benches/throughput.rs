@@ -82,16 +82,7 @@ fn pass(outputs: &[CnnOutput], params: &ExtractorParams) -> (Duration, usize) {
 fn main() {
     let outputs = generate();
     let defaults = ExtractorParams::default();
-    let off = ExtractorParams {
-        leaky_step: 1.0,
-        constrain_center_none: false,
-        constrain_left_right: false,
-        constrain_resume_side: false,
-        constrain_small_xl: false,
-        angle_tau_ms: 0.0,
-        distance_tau_ms: 0.0,
-        ..Default::default()
-    };
+    let off = ExtractorParams::unfiltered();
     let on_change = ExtractorParams {
         quantize: true,
         publish_on_change_only: true,

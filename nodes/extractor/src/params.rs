@@ -220,6 +220,20 @@ fn within(value: f64, min: f64, max: f64) -> bool {
 }
 
 impl ExtractorParams {
+    /// The defaults with the leaky filter, every constraint and both low-pass filters off: each
+    /// CNN output read on its own.
+    pub fn unfiltered() -> Self {
+        Self {
+            leaky_step: 1.0,
+            constrain_center_none: false,
+            constrain_left_right: false,
+            constrain_resume_side: false,
+            constrain_small_xl: false,
+            angle_tau_ms: 0.0,
+            distance_tau_ms: 0.0,
+            ..Self::default()
+        }
+    }
     /// Checks every parameter; the first one out of range is reported.
     pub fn validate(&self) -> Result<(), ParamsError> {
         if !within(self.r, MIN_SCALE, MAX_SCALE) {

@@ -34,7 +34,8 @@ pub fn init(component: &str) {
     // every 100 ms: they stay quiet unless the filter names them.
     let mut filter = filter;
     for (crate_name, level) in QUIET_CRATES {
-        if !filter.contains(crate_name) {
+        let root = crate_name.split("::").next().unwrap_or(crate_name);
+        if !filter.contains(root) {
             filter.push_str(&format!(",{crate_name}={level}"));
         }
     }

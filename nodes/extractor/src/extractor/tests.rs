@@ -38,16 +38,7 @@ fn certain(class: usize) -> [f32; CNN_OUTPUTS] {
 
 /// No leaky filter, no constraints, no low-pass: each output on its own.
 fn plain() -> ExtractorParams {
-    ExtractorParams {
-        leaky_step: 1.0,
-        constrain_center_none: false,
-        constrain_left_right: false,
-        constrain_resume_side: false,
-        constrain_small_xl: false,
-        angle_tau_ms: 0.0,
-        distance_tau_ms: 0.0,
-        ..Default::default()
-    }
+    ExtractorParams::unfiltered()
 }
 
 fn extractor(params: ExtractorParams) -> Extractor {
