@@ -11,7 +11,7 @@ fn synth(s: &Scratch, seconds: &str) -> std::path::PathBuf {
 
 fn synth_with(s: &Scratch, seconds: &str, aps_hz: &str) -> std::path::PathBuf {
     let path = s.dir.join("scene.aedat");
-    let out = run(&[
+    run_ok(&[
         "recording",
         "synth",
         path.to_str().unwrap(),
@@ -20,11 +20,6 @@ fn synth_with(s: &Scratch, seconds: &str, aps_hz: &str) -> std::path::PathBuf {
         "--aps-hz",
         aps_hz,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     path
 }
 
@@ -52,12 +47,7 @@ stage = "accumulator"
 fn recording_info_counts_what_the_synthetic_recording_holds() {
     let s = Scratch::new("info");
     let path = synth(&s, "2");
-    let out = run(&["recording", "info", path.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["recording", "info", path.to_str().unwrap(), "--json"]);
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["events"], 600_000, "{info}");
     assert_eq!(
@@ -78,12 +68,7 @@ fn the_live_stage_makes_the_same_cnn_inputs_as_predator_frames() {
     let s = Scratch::new("e2e");
     let path = synth(&s, "3");
     // Offline, with the same code and default parameters.
-    let out = run(&["frames", path.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["frames", path.to_str().unwrap(), "--json"]);
     let offline: HashMap<i64, serde_json::Value> = json_lines(&out.stdout)
         .into_iter()
         .map(|l| (l["first_t_us"].as_i64().unwrap(), l))
@@ -190,22 +175,15 @@ fn the_shipped_replay_config_checks_once_its_recording_exists() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("nodes.sensor.params.path"));
     std::fs::create_dir_all(s.dir.join("recordings")).unwrap();
     let rec = s.dir.join("recordings/scene.aedat");
-    assert!(run(&[
+    run_ok(&[
         "recording",
         "synth",
         rec.to_str().unwrap(),
         "--seconds",
-        "0.2"
-    ])
-    .status
-    .success());
+        "0.2",
+    ]);
     for f in ["replay.toml", "sim.toml", "robot.toml"] {
-        let out = run(&["check", config_dir.join(f).to_str().unwrap()]);
-        assert!(
-            out.status.success(),
-            "{f}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        run_ok(&["check", config_dir.join(f).to_str().unwrap()]);
     }
 }
 
@@ -237,32 +215,11 @@ fn a_labelled_recording_publishes_its_ground_truth_beside_the_events() {
     }
 }
 
-/// The Python with dv-processing, as the sensor's interop tests find it; None (with a note) when
-/// missing, unless `PREDATOR_REQUIRE_PEERS=1`.
-fn peer_python() -> Option<std::path::PathBuf> {
-    let python = std::env::var_os("PREDATOR_PEER_PYTHON")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python")
-        });
-    let works = std::process::Command::new(&python)
-        .args(["-c", "import dv_processing, numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if works {
-        return Some(python);
-    }
-    assert!(
-        std::env::var("PREDATOR_REQUIRE_PEERS").as_deref() != Ok("1"),
-        "PREDATOR_REQUIRE_PEERS=1 but dv-processing is missing: python3 -m venv .venv && .venv/bin/pip install dv-processing numpy"
-    );
-    eprintln!("skipped: dv-processing not installed (set PREDATOR_REQUIRE_PEERS=1 to require it)");
-    None
-}
-
 #[test]
 fn an_aedat4_recording_from_dv_processing_is_inspected_and_replayed() {
-    let Some(python) = peer_python() else { return };
+    let Some(python) = peer_python("import dv_processing, numpy", "dv-processing numpy") else {
+        return;
+    };
     let s = Scratch::new("dv4");
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../nodes/sensor/tests/py/write_aedat4.py");
@@ -278,12 +235,7 @@ fn an_aedat4_recording_from_dv_processing_is_inspected_and_replayed() {
         String::from_utf8_lossy(&out.stderr)
     );
     let path = s.dir.join("bench_LZ4.aedat4");
-    let out = run(&["recording", "info", path.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["recording", "info", path.to_str().unwrap(), "--json"]);
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["format"], "AEDAT 4.0 (DV)");
     assert_eq!(info["events"], 200_000, "{info}");
@@ -304,12 +256,7 @@ fn an_aedat4_recording_from_dv_processing_is_inspected_and_replayed() {
 fn aps_frames_of_a_recording_become_the_same_cnn_inputs_live_and_offline() {
     let s = Scratch::new("aps");
     let path = synth_with(&s, "3", "20");
-    let out = run(&["frames", path.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["frames", path.to_str().unwrap(), "--json"]);
     let offline: HashMap<i64, serde_json::Value> = json_lines(&out.stdout)
         .into_iter()
         .filter(|l| l["origin"] == "aps")
@@ -344,7 +291,9 @@ fn aps_frames_of_a_recording_become_the_same_cnn_inputs_live_and_offline() {
 
 #[test]
 fn a_live_dv_stream_flows_through_the_sensor_across_a_server_restart() {
-    let Some(python) = peer_python() else { return };
+    let Some(python) = peer_python("import dv_processing, numpy", "dv-processing numpy") else {
+        return;
+    };
     let s = Scratch::new("dvtcp");
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -400,7 +349,7 @@ stage = "accumulator"
 }
 
 #[test]
-fn a_replay_paced_by_the_pipeline_loses_nothing_and_runs_ahead_of_real_time() {
+fn a_replay_paced_by_the_pipeline_loses_nothing_and_ignores_the_timestamps() {
     let s = Scratch::new("flow");
     let path = synth(&s, "10");
     let out = run(&["frames", path.to_str().unwrap(), "--json"]);
@@ -423,6 +372,9 @@ stage = "sensor"
 source = "aedat"
 path = "{}"
 pacing = "pipeline"
+# Pipeline pacing ignores the timestamps: at this speed, pacing by them would take 10,000 s
+# and the test would time out waiting for the end of the recording.
+speed = 0.001
 max_batch_span_ms = 5.0
 [nodes.accumulator]
 stage = "accumulator"
@@ -447,11 +399,5 @@ stage = "accumulator"
     let acc = node(&st, "accumulator").unwrap();
     assert_eq!(acc["dropped"], 0, "{acc}");
     assert_eq!(acc["samples_out"], offline, "{acc}");
-    // A loose bound, not a speed target: 10 s of recording in 5 ms batches takes well under a
-    // second here; in real time it would take 10.
     eprintln!("10 s of recording replayed through the pipeline in {took:?}");
-    assert!(
-        took < std::time::Duration::from_secs(10),
-        "the replay was not ahead of real time: {took:?}"
-    );
 }
