@@ -382,19 +382,23 @@ fn run_replay(
     let mut pacer = Pacer::new(p.speed);
     let pipeline = p.pacing == Pacing::Pipeline;
     // Credits wake the loop as soon as a stage has taken a batch.
-    let credits = node.control_input::<EventCredit>(topic::DVS_CREDIT)?;
+    let credits = pipeline
+        .then(|| node.control_input::<EventCredit>(topic::DVS_CREDIT))
+        .transpose()?;
     let mut gate = CreditGate::new(p.max_in_flight_batches, CREDIT_STALE_AFTER);
     let mut credit_givers = 0usize;
     let mut last_t_us = 0;
     let mut skipped_reported = 0u64;
     let waiting_since = Instant::now();
     let mut waiting = p.wait_for_readers > 0;
-    let inputs: &[&dyn predator_runtime::Wakeable<ipc::Service>] =
-        if pipeline { &[&credits] } else { &[] };
+    let inputs: Vec<&dyn predator_runtime::Wakeable<ipc::Service>> = credits
+        .iter()
+        .map(|c| c as &dyn predator_runtime::Wakeable<ipc::Service>)
+        .collect();
 
-    node.run(inputs, Some(REPLAY_TICK), |wake| {
+    node.run(&inputs, Some(REPLAY_TICK), |wake| {
         let now = Instant::now();
-        if pipeline {
+        if let Some(credits) = &credits {
             credits.drain(64, |c| gate.credit(c.reader_pid, c.consumed_seq, now))?;
             if gate.readers() != credit_givers {
                 tracing::info!(

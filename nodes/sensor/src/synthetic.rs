@@ -1413,32 +1413,4 @@ mod tests {
             }))
         ));
     }
-
-    /// Generation speed, for `cargo test --release -- --ignored --nocapture`.
-    #[test]
-    #[ignore = "timing; run in release"]
-    fn generation_throughput() {
-        for noise in [0.05, 1.0] {
-            let mut source = SyntheticSource::new(SyntheticParams {
-                event_rate_hz: 50.0e6,
-                noise_fraction: noise,
-                ..params()
-            })
-            .unwrap();
-            let mut buf = Vec::with_capacity(source.events_per_batch_max());
-            let started = std::time::Instant::now();
-            let mut n = 0usize;
-            let mut checksum = 0u64;
-            while n < 50_000_000 {
-                source.next_batch(&mut buf).unwrap();
-                n += buf.len();
-                checksum = checksum.wrapping_add(buf.last().map_or(0, |e| u64::from(e.x)));
-            }
-            let secs = started.elapsed().as_secs_f64();
-            println!(
-                "noise {noise}: {n} events in {secs:.3} s: {:.1} M events/s (checksum {checksum})",
-                n as f64 / secs / 1e6
-            );
-        }
-    }
 }

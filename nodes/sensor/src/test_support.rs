@@ -20,6 +20,23 @@ impl Rng {
     }
 }
 
+/// Mutates `bytes` (not empty) 1 to 8 times: a byte replaced by a random or an edge value, a
+/// bit flipped, or the bytes cut short (which ends the mutations if nothing is left).
+pub(crate) fn mutate(rng: &mut Rng, bytes: &mut Vec<u8>) {
+    for _ in 0..1 + rng.below(8) {
+        let at = rng.below(bytes.len());
+        match rng.below(4) {
+            0 => bytes[at] = rng.next() as u8,
+            1 => bytes[at] ^= 1 << rng.below(8),
+            2 => bytes.truncate(at),
+            _ => bytes[at] = [0, 0xFF, 0x7F, 0x80][rng.below(4)],
+        }
+        if bytes.is_empty() {
+            break;
+        }
+    }
+}
+
 /// Hands out at most 3 bytes per read, with an interruption before each: a reader as awkward as
 /// a socket can be.
 pub(crate) struct Dribble<'a> {

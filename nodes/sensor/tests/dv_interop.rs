@@ -8,7 +8,7 @@ mod common;
 
 use std::ops::ControlFlow;
 
-use common::int;
+use common::{int, FrameData};
 use predator_messages::DvsEvent;
 use predator_sensor::aedat2::{ImuSample, Packet, SpecialEvent};
 use predator_sensor::aedat4::{Aedat4Reader, Compression, ParallelOptions, StreamKind};
@@ -21,7 +21,7 @@ struct Expected {
     events: Vec<DvsEvent>,
     /// (times: frame start, exposure start, exposure end, frame end; width; height; pixels in
     /// jAER order on the 10-bit scale).
-    frames: Vec<([i64; 4], u16, u16, Vec<u16>)>,
+    frames: Vec<FrameData>,
     imu: Vec<ImuSample>,
     triggers: Vec<SpecialEvent>,
 }
@@ -69,7 +69,7 @@ fn expected(json: &Value) -> Expected {
 #[derive(Default)]
 struct Read {
     events: Vec<DvsEvent>,
-    frames: Vec<([i64; 4], u16, u16, Vec<u16>)>,
+    frames: Vec<FrameData>,
     imu: Vec<ImuSample>,
     triggers: Vec<SpecialEvent>,
 }
@@ -78,15 +78,7 @@ impl Read {
     fn take(&mut self, packet: &Packet) {
         self.events.extend_from_slice(&packet.events);
         for f in &packet.frames {
-            let times = [
-                f.frame_start_t_us,
-                f.exposure_start_t_us,
-                f.exposure_end_t_us,
-                f.frame_end_t_us,
-            ];
-            let n = usize::from(f.width) * usize::from(f.height);
-            self.frames
-                .push((times, f.width, f.height, f.pixels[..n].to_vec()));
+            self.frames.push(common::frame_data(f));
             assert_eq!(f.stamp.origin_t_us, f.frame_end_t_us);
         }
         self.imu.extend_from_slice(&packet.imu);
@@ -95,19 +87,8 @@ impl Read {
 }
 
 fn check(name: &str, got: &Read, want: &Expected) {
-    assert_eq!(got.events.len(), want.events.len(), "{name}: event count");
-    for (i, (g, w)) in got.events.iter().zip(&want.events).enumerate() {
-        assert_eq!(g, w, "{name}: event {i}");
-    }
-    assert_eq!(got.frames.len(), want.frames.len(), "{name}: frame count");
-    for (i, (g, w)) in got.frames.iter().zip(&want.frames).enumerate() {
-        assert_eq!(
-            (g.0, g.1, g.2),
-            (w.0, w.1, w.2),
-            "{name}: frame {i} times and size"
-        );
-        assert!(g.3 == w.3, "{name}: frame {i} pixels differ");
-    }
+    common::check_events(name, &got.events, &want.events);
+    common::check_frames(name, &got.frames, &want.frames);
     assert_eq!(got.imu, want.imu, "{name}: IMU samples");
     assert_eq!(got.triggers, want.triggers, "{name}: triggers");
 }

@@ -106,26 +106,6 @@ fn expected(json: &Value, round: usize) -> (Vec<DvsEvent>, Vec<FrameData>) {
     (events, frames)
 }
 
-fn frames_of(packet: &Packet) -> impl Iterator<Item = FrameData> + '_ {
-    packet.frames.iter().map(|f| {
-        let times = [
-            f.frame_start_t_us,
-            f.exposure_start_t_us,
-            f.exposure_end_t_us,
-            f.frame_end_t_us,
-        ];
-        let n = usize::from(f.width) * usize::from(f.height);
-        (times, f.width, f.height, f.pixels[..n].to_vec())
-    })
-}
-
-fn check_events(name: &str, got: &[DvsEvent], want: &[DvsEvent]) {
-    assert_eq!(got.len(), want.len(), "{name}: event count");
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert_eq!(g, w, "{name}: event {i}");
-    }
-}
-
 fn read_json(path: &std::path::Path) -> Value {
     serde_json::from_slice(&std::fs::read(path).expect("the script's JSON")).unwrap()
 }
@@ -185,7 +165,7 @@ fn receives_what_dv_processing_serves() {
             match client.next_packet(&mut packet, Duration::from_millis(20)) {
                 Ok(true) => {
                     events.extend_from_slice(&packet.events);
-                    frames.extend(frames_of(&packet));
+                    frames.extend(packet.frames.iter().map(|f| common::frame_data(f)));
                 }
                 Ok(false) => {}
                 Err(DvNetError::ConnectionLost {
@@ -201,12 +181,8 @@ fn receives_what_dv_processing_serves() {
 
     let (want_events, want_frames) = expected(&read_json(&json_path), 0);
     assert!(want_events.len() == 5000 && want_frames.len() == 2);
-    check_events("events", &events, &want_events);
-    assert_eq!(frames.len(), want_frames.len(), "frame count");
-    for (i, (g, w)) in frames.iter().zip(&want_frames).enumerate() {
-        assert_eq!((g.0, g.1, g.2), (w.0, w.1, w.2), "frame {i} times and size");
-        assert!(g.3 == w.3, "frame {i}: pixels differ");
-    }
+    common::check_events("events", &events, &want_events);
+    common::check_frames("frames", &frames, &want_frames);
     let stats = events_client.stats();
     assert!(
         stats.packets >= 5,
@@ -281,7 +257,7 @@ fn reconnects_when_the_server_restarts() {
     for (round, got) in per_connection.iter().enumerate() {
         let (want, _) = expected(&json, round);
         assert_eq!(want.len(), 3000);
-        check_events(&format!("round {round}"), got, &want);
+        common::check_events(&format!("round {round}"), got, &want);
     }
     assert!(refused >= 1, "the port was closed between the rounds");
     let stats = source.stats();

@@ -249,18 +249,7 @@ impl<R: Read> Aedat2Reader<R> {
             }
             let ts = i32::from_be_bytes([record[4], record[5], record[6], record[7]]);
             let t = self.clock.unwrap(ts, &mut self.stats);
-            let (raw_x, raw_y) = (address::raw_x(addr), address::raw_y(addr));
-            if raw_x >= width || raw_y >= height {
-                self.stats.skipped.dvs_out_of_range += 1;
-            } else {
-                out.events.push(DvsEvent::new(
-                    t,
-                    width - 1 - raw_x,
-                    raw_y,
-                    addr & POLARITY_BIT != 0,
-                ));
-                self.stats.dvs_events += 1;
-            }
+            push_dvs(addr, t, (width, height), &mut self.stats, out);
             used += 1;
         }
         self.stats.records += used as u64;
@@ -323,16 +312,8 @@ impl<R: Read> Aedat2Reader<R> {
                 address: addr,
             });
             self.stats.special_events += 1;
-        } else if raw_x >= width || raw_y >= height {
-            self.stats.skipped.dvs_out_of_range += 1;
         } else {
-            out.events.push(DvsEvent::new(
-                t,
-                width - 1 - raw_x,
-                raw_y,
-                addr & POLARITY_BIT != 0,
-            ));
-            self.stats.dvs_events += 1;
+            push_dvs(addr, t, (width, height), &mut self.stats, out);
         }
         false
     }
@@ -361,6 +342,30 @@ impl<R: Read> Aedat2Reader<R> {
             self.stats.imu_samples += 1;
             self.imu = None;
         }
+    }
+}
+
+/// Decodes the DVS event word `addr` at time `t` into `out` (x mirrored: jAER stores it from the
+/// right), or counts it skipped when it lies outside the `width` x `height` sensor.
+#[inline(always)]
+fn push_dvs(
+    addr: u32,
+    t: i64,
+    (width, height): (u16, u16),
+    stats: &mut Aedat2Stats,
+    out: &mut Packet,
+) {
+    let (raw_x, raw_y) = (address::raw_x(addr), address::raw_y(addr));
+    if raw_x >= width || raw_y >= height {
+        stats.skipped.dvs_out_of_range += 1;
+    } else {
+        out.events.push(DvsEvent::new(
+            t,
+            width - 1 - raw_x,
+            raw_y,
+            addr & POLARITY_BIT != 0,
+        ));
+        stats.dvs_events += 1;
     }
 }
 

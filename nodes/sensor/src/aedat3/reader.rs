@@ -2,10 +2,10 @@
 
 use std::io::{BufReader, Read};
 
-use predator_messages::{ApsFrame, DvsEvent, Stamp, APS_MAX_PIXELS};
+use predator_messages::{ApsFrame, DvsEvent, APS_MAX_PIXELS};
 
 use crate::aedat2::{ImuSample, Packet, SpecialEvent};
-use crate::aedat4::decode::new_frame;
+use crate::aedat4::decode::{new_frame, set_frame_info};
 use crate::aedat4::io::{read_full, read_up_to};
 
 use super::error::Aedat3Error;
@@ -421,16 +421,7 @@ fn decode_frame(
             };
         }
     }
-    frame.stamp = Stamp {
-        origin_t_us: eof,
-        ..Stamp::default()
-    };
-    frame.frame_start_t_us = sof;
-    frame.frame_end_t_us = eof;
-    frame.exposure_start_t_us = soe;
-    frame.exposure_end_t_us = eoe;
-    frame.width = width;
-    frame.height = height;
+    set_frame_info(&mut frame, (width, height), [sof, eof, soe, eoe]);
     out.frames.push(frame);
     stats.frames += 1;
     Ok(())

@@ -3,7 +3,7 @@
 use super::tests::{header, sample_file, DAVIS240};
 use super::*;
 use crate::aedat2::Packet;
-use crate::test_support::Rng;
+use crate::test_support::{mutate, Rng};
 
 /// Reads `bytes` as far as it goes; it must not panic.
 fn survive(bytes: &[u8]) {
@@ -38,18 +38,7 @@ fn random_and_mutated_bytes_never_panic() {
     let original = sample_file();
     for _ in 0..3000 {
         let mut bytes = original.clone();
-        for _ in 0..1 + rng.below(8) {
-            let at = rng.below(bytes.len());
-            match rng.below(4) {
-                0 => bytes[at] = rng.next() as u8,
-                1 => bytes[at] ^= 1 << rng.below(8),
-                2 => bytes.truncate(at),
-                _ => bytes[at] = [0, 0xFF, 0x7F, 0x80][rng.below(4)],
-            }
-            if bytes.is_empty() {
-                break;
-            }
-        }
+        mutate(&mut rng, &mut bytes);
         survive(&bytes);
     }
 }

@@ -475,6 +475,24 @@ pub(crate) fn new_frame() -> Box<ApsFrame> {
     Box::default()
 }
 
+/// Sets everything of `frame` but its pixels: its size, its times (`[start of frame, end of
+/// frame, start of exposure, end of exposure]`) and a stamp of origin the end of the frame, the
+/// rest 0 (the AEDAT 3.1 and 4.0 readers' rule).
+pub(crate) fn set_frame_info(frame: &mut ApsFrame, (width, height): (u16, u16), times: [i64; 4]) {
+    let [sof, eof, soe, eoe] = times;
+    frame.stamp = Stamp {
+        origin_t_us: eof,
+        ..Stamp::default()
+    };
+    frame.frame_start_t_us = sof;
+    frame.frame_end_t_us = eof;
+    frame.exposure_start_t_us = soe;
+    frame.exposure_end_t_us = eoe;
+    frame.width = width;
+    frame.height = height;
+    frame.reserved = 0;
+}
+
 /// Decodes one DV frame into an [`ApsFrame`] (rows flipped to jAER's bottom-up order, values
 /// scaled to 10 bits), or counts it skipped; an inconsistent frame is an error.
 fn decode_frame(
@@ -553,17 +571,7 @@ fn decode_frame(
     } else {
         (sof, eof)
     };
-    aps.stamp = Stamp {
-        origin_t_us: eof,
-        ..Stamp::default()
-    };
-    aps.frame_start_t_us = sof;
-    aps.frame_end_t_us = eof;
-    aps.exposure_start_t_us = soe;
-    aps.exposure_end_t_us = eoe;
-    aps.width = width;
-    aps.height = height;
-    aps.reserved = 0;
+    set_frame_info(&mut aps, (width, height), [sof, eof, soe, eoe]);
     out.frames.push(aps);
     stats.frames += 1;
     Ok(())

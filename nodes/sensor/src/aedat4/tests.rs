@@ -53,6 +53,14 @@ fn finish<T>(mut b: FlatBufferBuilder, root: WIPOffset<T>, ident: &str) -> Vec<u
     b.finished_data().to_vec()
 }
 
+/// Finishes a size-prefixed packet FlatBuffer whose root table holds `elements` in slot 0.
+fn finish_elements<T>(mut b: FlatBufferBuilder, elements: WIPOffset<T>, ident: &str) -> Vec<u8> {
+    let start = b.start_table();
+    b.push_slot_always(4, elements);
+    let root = b.end_table(start);
+    finish(b, root, ident)
+}
+
 /// An `EventPacket` of `(t, x, y, on)` in DV coordinates.
 pub(crate) fn events_fb(events: &[(i64, i16, i16, bool)]) -> Vec<u8> {
     let mut b = FlatBufferBuilder::new();
@@ -65,10 +73,7 @@ pub(crate) fn events_fb(events: &[(i64, i16, i16, bool)]) -> Vec<u8> {
         b.push(t as u64);
     }
     let elements = b.end_vector::<u64>(events.len());
-    let start = b.start_table();
-    b.push_slot_always(4, elements);
-    let root = b.end_table(start);
-    finish(b, root, "EVTS")
+    finish_elements(b, elements, "EVTS")
 }
 
 /// A `Frame` with the given times (start/end of frame, start/end of exposure), size, format
@@ -106,10 +111,7 @@ pub(super) fn imu_fb(samples: &[ImuSample]) -> Vec<u8> {
         })
         .collect();
     let elements = b.create_vector(&tables);
-    let start = b.start_table();
-    b.push_slot_always(4, elements);
-    let root = b.end_table(start);
-    finish(b, root, "IMUS")
+    finish_elements(b, elements, "IMUS")
 }
 
 /// A `TriggerPacket` of `(t, type)`.
@@ -125,10 +127,7 @@ pub(super) fn triggers_fb(triggers: &[(i64, i8)]) -> Vec<u8> {
         })
         .collect();
     let elements = b.create_vector(&tables);
-    let start = b.start_table();
-    b.push_slot_always(4, elements);
-    let root = b.end_table(start);
-    finish(b, root, "TRIG")
+    finish_elements(b, elements, "TRIG")
 }
 
 /// `content` compressed as `compression` says.

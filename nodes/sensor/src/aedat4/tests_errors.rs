@@ -5,7 +5,7 @@ use super::tests::{
 };
 use super::*;
 use crate::aedat2::Packet;
-use crate::test_support::Rng;
+use crate::test_support::{mutate, Rng};
 
 /// The error `Aedat4Reader::new` gives for `bytes`.
 fn open_error(bytes: &[u8]) -> Aedat4Error {
@@ -404,18 +404,7 @@ fn mutated_files_never_panic() {
         .collect();
     for i in 0..3000 {
         let mut bytes = originals[i % originals.len()].clone();
-        for _ in 0..1 + rng.below(8) {
-            let at = rng.below(bytes.len());
-            match rng.below(4) {
-                0 => bytes[at] = rng.next() as u8,
-                1 => bytes[at] ^= 1 << rng.below(8),
-                2 => bytes.truncate(at),
-                _ => bytes[at] = [0, 0xFF, 0x7F, 0x80][rng.below(4)],
-            }
-            if bytes.is_empty() {
-                break;
-            }
-        }
+        mutate(&mut rng, &mut bytes);
         survive(&bytes);
     }
 }

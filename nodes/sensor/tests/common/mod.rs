@@ -128,3 +128,40 @@ pub fn dv_frames(json: &serde_json::Value) -> Vec<FrameData> {
         })
         .collect()
 }
+
+/// What a test compares of a frame predator read: times, size and the `width * height` pixels.
+pub fn frame_data(f: &predator_messages::ApsFrame) -> FrameData {
+    let times = [
+        f.frame_start_t_us,
+        f.exposure_start_t_us,
+        f.exposure_end_t_us,
+        f.frame_end_t_us,
+    ];
+    let n = usize::from(f.width) * usize::from(f.height);
+    (times, f.width, f.height, f.pixels[..n].to_vec())
+}
+
+/// Asserts that `got` is `want`, naming the first event that differs.
+pub fn check_events(
+    name: &str,
+    got: &[predator_messages::DvsEvent],
+    want: &[predator_messages::DvsEvent],
+) {
+    assert_eq!(got.len(), want.len(), "{name}: event count");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert_eq!(g, w, "{name}: event {i}");
+    }
+}
+
+/// Asserts that `got` is `want`, naming the first frame that differs (without printing pixels).
+pub fn check_frames(name: &str, got: &[FrameData], want: &[FrameData]) {
+    assert_eq!(got.len(), want.len(), "{name}: frame count");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert_eq!(
+            (g.0, g.1, g.2),
+            (w.0, w.1, w.2),
+            "{name}: frame {i} times and size"
+        );
+        assert!(g.3 == w.3, "{name}: frame {i} pixels differ");
+    }
+}
