@@ -690,6 +690,20 @@ stage = "accumulator"
     }
 
     #[test]
+    fn errors_in_nested_parameter_tables_point_at_the_nested_key() {
+        let text = "name = \"a\"\n[nodes.c]\nstage = \"controller\"\n[nodes.c.params.field]\n\
+                    safety_radius_m = 0.7\nsoft_radius_m = 0.5\n";
+        let e = parse_str(text).unwrap_err();
+        assert_eq!(e.key, "nodes.c.params.field.soft_radius_m", "{e}");
+        assert_eq!(e.line, 6, "{e}");
+        let text = "name = \"a\"\n[nodes.c]\nstage = \"controller\"\n\
+                    [nodes.c.params.ros2]\nnamespace = \"robot\"\n";
+        let e = parse_str(text).unwrap_err();
+        assert_eq!(e.key, "nodes.c.params.ros2.namespace", "{e}");
+        assert_eq!(e.line, 5, "{e}");
+    }
+
+    #[test]
     fn external_commands_take_any_params() {
         let text = "name = \"a\"\n[nodes.x]\ncommand = [\"sh\", \"-c\", \"true\"]\nparams = { gain = 2 }\n";
         let c = parse_str(text).unwrap();
