@@ -66,7 +66,8 @@ pub enum RecordingError {
 enum Reader {
     V2(Box<Aedat2Reader<BufReader<File>>>),
     V3(Box<Aedat3Reader<File>>),
-    V4(Box<Aedat4Reader<BufReader<File>>>),
+    // Not wrapped: the reader buffers its input itself, and a second buffer costs a copy.
+    V4(Box<Aedat4Reader<File>>),
 }
 
 /// Counts of what a recording held so far, in any format.
@@ -115,7 +116,7 @@ impl Recording {
                     .map_err(|source| RecordingError::Aedat3 { path: p, source })?,
             )),
             s if s.starts_with(b"#!AER-DAT4.0") => Reader::V4(Box::new(
-                Aedat4Reader::new(BufReader::with_capacity(1 << 20, file))
+                Aedat4Reader::new(file)
                     .map_err(|source| RecordingError::Aedat4 { path: p, source })?,
             )),
             s => {

@@ -118,7 +118,11 @@ pub(crate) fn decode(
             scratch.spare_frames.push(frame);
         }
     }
+    // The events keep their length: the next event packet overwrites them in place rather than
+    // zeroing them first (a packet of another kind clears them).
+    let events = std::mem::take(&mut out.events);
     out.clear();
+    out.events = events;
     let result = decode_into(header, limit, raw, scratch, out, stats);
     if result.is_err() {
         out.clear();
@@ -149,6 +153,9 @@ fn decode_into(
             stream_id,
         });
     };
+    if stream.kind != StreamKind::Events {
+        out.events.clear();
+    }
     if stream.kind == StreamKind::Other {
         stats.skipped.packets_other_kind += 1;
         return Ok(());
@@ -442,7 +449,8 @@ fn decode_events(bytes: &[u8], width: u16, height: u16, out: &mut Packet, stats:
     // DV's coordinates are i16: a negative one is 0x8000 or more as a u16.
     let (w, h) = (width.min(0x8000), height.min(0x8000));
     let top = h.wrapping_sub(1);
-    out.events.clear();
+    // Only growth is zeroed: what is left from the last packet is overwritten.
+    out.events.truncate(events.len());
     out.events.resize(events.len(), DvsEvent::default());
     let mut outside = false;
     for (target, event) in out.events.iter_mut().zip(events) {
