@@ -141,7 +141,9 @@ fn reads_what_dv_processing_writes() {
         assert_eq!(stats.bytes_read, header.data_table_position.unwrap());
         assert!(stats.packets > 10, "{name}: several packets per stream");
 
-        let mut reader = Aedat4Reader::new(&bytes[..]).unwrap();
+        // The file itself: its workers read the packets at their offsets.
+        let file = std::fs::File::open(dir.0.join(format!("{name}.aedat4"))).unwrap();
+        let mut reader = Aedat4Reader::new(file).unwrap();
         let mut parallel = Read::default();
         reader
             .for_each_parallel(

@@ -1,12 +1,15 @@
-//! Decoding on several threads: the calling thread reads packets, workers decompress and decode
-//! them, and the results come back in file order.
+//! Decoding on several threads: the calling thread walks the packet headers, workers read,
+//! decompress and decode the packets, and the results come back in file order.
 //!
-//! Packet `n` goes to worker `n % workers`, and each worker answers its packets in the order it
-//! got them, so the calling thread receives packet `n` from that worker's answer channel: no
-//! reordering buffer, and a worker that died (it cannot: decoding does not panic) would show as
-//! a closed channel rather than a hang.
+//! Each worker reads its packets itself, at their offsets ([`ReadAt`]): the copy out of the
+//! page cache (half the work of an uncompressed file) is spread over the workers too, and a
+//! packet's bytes are read, decoded and held on the one core. Packet `n` goes to worker
+//! `n % workers`, and each worker answers its packets in the order it got them, so the calling
+//! thread receives packet `n` from that worker's answer channel: no reordering buffer. Each
+//! worker keeps its own set of buffers, so they stay in its core's cache.
 
-use std::io::Read;
+use std::fs::File;
+use std::io::{self, Cursor, ErrorKind};
 use std::ops::ControlFlow;
 use std::sync::mpsc;
 
@@ -14,10 +17,60 @@ use crate::aedat2::Packet;
 
 use super::decode::{decode, Aedat4Stats, PacketInfo, RawPacket, Scratch};
 use super::error::Aedat4Error;
-use super::reader::Aedat4Reader;
+use super::reader::{Aedat4Reader, Place};
 
 /// Most workers [`Aedat4Reader::for_each_parallel`] starts.
 pub const MAX_WORKERS: usize = 64;
+
+/// Input that can be read at any offset, from several threads at once, without a cursor:
+/// a file, or bytes in memory.
+pub trait ReadAt: Sync {
+    /// Reads into `buf` from `offset`; how many bytes were read (0 at or past the end).
+    fn read_at(&self, buf: &mut [u8], offset: u64) -> io::Result<usize>;
+    /// The size of the input in bytes.
+    fn size(&self) -> io::Result<u64>;
+}
+
+impl ReadAt for File {
+    fn read_at(&self, buf: &mut [u8], offset: u64) -> io::Result<usize> {
+        #[cfg(unix)]
+        return std::os::unix::fs::FileExt::read_at(self, buf, offset);
+        #[cfg(windows)]
+        return std::os::windows::fs::FileExt::seek_read(self, buf, offset);
+    }
+
+    fn size(&self) -> io::Result<u64> {
+        self.metadata().map(|m| m.len())
+    }
+}
+
+impl<T: AsRef<[u8]> + Sync> ReadAt for Cursor<T> {
+    fn read_at(&self, buf: &mut [u8], offset: u64) -> io::Result<usize> {
+        let bytes = self.get_ref().as_ref();
+        let start = usize::try_from(offset).map_or(bytes.len(), |o| o.min(bytes.len()));
+        let n = buf.len().min(bytes.len() - start);
+        buf[..n].copy_from_slice(&bytes[start..start + n]);
+        Ok(n)
+    }
+
+    fn size(&self) -> io::Result<u64> {
+        Ok(self.get_ref().as_ref().len() as u64)
+    }
+}
+
+/// Reads from `offset` until `buf` is full or the input ends; how many bytes were read.
+fn read_full_at<R: ReadAt + ?Sized>(input: &R, buf: &mut [u8], offset: u64) -> io::Result<usize> {
+    let mut filled = 0;
+    while filled < buf.len() {
+        match input.read_at(&mut buf[filled..], offset + filled as u64) {
+            Ok(0) => break,
+            Ok(n) => filled = (filled + n).min(buf.len()),
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(filled)
+}
 
 /// How [`Aedat4Reader::for_each_parallel`] spreads the work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,7 +95,7 @@ impl Default for ParallelOptions {
     }
 }
 
-/// A packet on its way through a worker, and what decoding it gave.
+/// A packet on its way through a worker, and what reading and decoding it gave.
 #[derive(Default)]
 struct Job {
     raw: RawPacket,
@@ -51,9 +104,41 @@ struct Job {
     stats: Aedat4Stats,
 }
 
-impl<R: Read> Aedat4Reader<R> {
+/// Reads the content of the packet `raw.info` names into `raw.bytes`.
+fn read_content<R: ReadAt + ?Sized>(input: &R, raw: &mut RawPacket) -> Result<(), Aedat4Error> {
+    let PacketInfo {
+        index,
+        offset,
+        size,
+        ..
+    } = raw.info;
+    let size = size as usize;
+    // Only growth is zeroed; the rest is overwritten.
+    raw.bytes.truncate(size);
+    raw.bytes.resize(size, 0);
+    let got =
+        read_full_at(input, &mut raw.bytes, offset + 8).map_err(|source| Aedat4Error::Io {
+            offset: offset + 8,
+            source,
+        })?;
+    if got < size {
+        return Err(Aedat4Error::Truncated {
+            offset,
+            packet: Some(index),
+            what: "packet",
+            needed: size as u64 + 8,
+            available: got as u64 + 8,
+        });
+    }
+    Ok(())
+}
+
+impl<R: ReadAt> Aedat4Reader<R> {
     /// Decodes the rest of the file on `options.workers` threads, handing each packet to `f` in
     /// file order on the calling thread, filled as [`Self::next_packet`] would have filled it.
+    ///
+    /// The workers read the packets at their offsets (the input's cursor is not used), so the
+    /// input must not change meanwhile; its size is taken once, at the start.
     ///
     /// Stops when `f` returns [`ControlFlow::Break`], at the end of the file, or at the first
     /// error in file order, which it returns after handing out every packet before it. The
@@ -77,7 +162,16 @@ impl<R: Read> Aedat4Reader<R> {
             ..
         } = self;
         let (header, limit) = (&*header, reader_options.max_packet_bytes);
+        let (input, place) = framing.split();
+        if place.is_finished() {
+            return Ok(());
+        }
+        let size = input.size().map_err(|source| Aedat4Error::Io {
+            offset: place.offset(),
+            source,
+        });
         let result = std::thread::scope(|scope| {
+            let size = size?;
             let mut to_workers = Vec::with_capacity(workers);
             let mut from_workers = Vec::with_capacity(workers);
             for _ in 0..workers {
@@ -87,14 +181,16 @@ impl<R: Read> Aedat4Reader<R> {
                     let mut scratch = Scratch::default();
                     for mut job in job_rx {
                         job.stats = Aedat4Stats::default();
-                        let result = decode(
-                            header,
-                            limit,
-                            &job.raw,
-                            &mut scratch,
-                            &mut job.packet,
-                            &mut job.stats,
-                        );
+                        let result = read_content(input, &mut job.raw).and_then(|()| {
+                            decode(
+                                header,
+                                limit,
+                                &job.raw,
+                                &mut scratch,
+                                &mut job.packet,
+                                &mut job.stats,
+                            )
+                        });
                         job.result = Some(result);
                         if done_tx.send(job).is_err() {
                             break;
@@ -104,25 +200,37 @@ impl<R: Read> Aedat4Reader<R> {
                 to_workers.push(job_tx);
                 from_workers.push(done_rx);
             }
-            let mut free: Vec<Job> = (0..ahead).map(|_| Job::default()).collect();
+            // Each worker's own buffers: a packet's job comes back to the worker that had it.
+            let mut free: Vec<Vec<Job>> = (0..workers)
+                .map(|w| {
+                    let jobs = ahead / workers + usize::from(w < ahead % workers);
+                    (0..jobs).map(|_| Job::default()).collect()
+                })
+                .collect();
             let (mut sent, mut delivered) = (0u64, 0u64);
             let mut read_error = None;
             loop {
                 while read_error.is_none() && sent - delivered < ahead as u64 {
-                    let Some(mut job) = free.pop() else { break };
-                    match framing.next_raw(&mut job.raw, stats) {
-                        Ok(true) => {
-                            let worker = (sent % workers as u64) as usize;
+                    let worker = (sent % workers as u64) as usize;
+                    let Some(mut job) = free[worker].pop() else {
+                        break;
+                    };
+                    match next_place(input, place, size, stats) {
+                        Ok(Some(info)) => {
+                            job.raw.info = info;
                             if to_workers[worker].send(job).is_err() {
                                 return Ok(());
                             }
                             sent += 1;
                         }
-                        Ok(false) => {
-                            free.push(job);
+                        Ok(None) => {
+                            free[worker].push(job);
                             break;
                         }
-                        Err(error) => read_error = Some(error),
+                        Err(error) => {
+                            free[worker].push(job);
+                            read_error = Some(error);
+                        }
                     }
                 }
                 if delivered == sent {
@@ -142,11 +250,42 @@ impl<R: Read> Aedat4Reader<R> {
                         }
                     }
                 }
-                free.push(job);
+                free[worker].push(job);
             }
             // Dropping `to_workers` here ends the workers; the scope joins them.
         });
         framing.finish();
         result
     }
+}
+
+/// The place of the next packet, from its header read at its offset (its content is left to
+/// the worker), or `None` at the end; an error ends the reading.
+fn next_place<R: ReadAt>(
+    input: &R,
+    place: &mut Place,
+    size: u64,
+    stats: &mut Aedat4Stats,
+) -> Result<Option<PacketInfo>, Aedat4Error> {
+    if place.is_finished() || place.at_data_table() {
+        return Ok(None);
+    }
+    let result = (|| {
+        let offset = place.offset();
+        let mut head = [0u8; 8];
+        let got = read_full_at(input, &mut head, offset)
+            .map_err(|source| Aedat4Error::Io { offset, source })?;
+        let Some((stream_id, content)) = place.parse_head(head, got)? else {
+            return Ok(None);
+        };
+        let available = size.saturating_sub(offset);
+        if available < u64::from(content) + 8 {
+            return Err(place.truncated("packet", u64::from(content) + 8, available));
+        }
+        Ok(Some(place.advance(stream_id, content, stats)))
+    })();
+    if !matches!(result, Ok(Some(_))) {
+        place.finish();
+    }
+    result
 }

@@ -52,6 +52,11 @@ pub struct Aedat4Reader<R> {
 /// Cuts the body into packets: the input and where it is.
 pub(crate) struct Framing<R> {
     input: BufReader<R>,
+    pub(crate) place: Place,
+}
+
+/// Where the reading is in the body.
+pub(crate) struct Place {
     /// Offset of the next packet header.
     offset: u64,
     next_index: u64,
@@ -76,11 +81,13 @@ impl<R: Read> Aedat4Reader<R> {
         };
         let framing = Framing {
             input,
-            offset: header.body_offset,
-            next_index: 0,
-            data_table: header.data_table_position,
-            limit: options.max_packet_bytes,
-            finished: false,
+            place: Place {
+                offset: header.body_offset,
+                next_index: 0,
+                data_table: header.data_table_position,
+                limit: options.max_packet_bytes,
+                finished: false,
+            },
         };
         Ok(Self {
             framing,
@@ -147,23 +154,18 @@ impl<R: Read> Aedat4Reader<R> {
 }
 
 impl<R: Read> Framing<R> {
-    /// Stops reading: every later call of [`Self::next_raw`] returns `Ok(false)`.
-    pub(crate) fn finish(&mut self) {
-        self.finished = true;
-    }
-
     /// Reads the next packet as stored; `Ok(false)` at the end.
     pub(crate) fn next_raw(
         &mut self,
         raw: &mut RawPacket,
         stats: &mut Aedat4Stats,
     ) -> Result<bool, Aedat4Error> {
-        if self.finished {
+        if self.place.finished {
             return Ok(false);
         }
         let result = self.read_raw(raw, stats);
         if !matches!(result, Ok(true)) {
-            self.finished = true;
+            self.place.finished = true;
         }
         result
     }
@@ -173,33 +175,94 @@ impl<R: Read> Framing<R> {
         raw: &mut RawPacket,
         stats: &mut Aedat4Stats,
     ) -> Result<bool, Aedat4Error> {
-        let offset = self.offset;
-        let table = self.data_table;
-        if table.is_some_and(|table| offset >= table) {
+        if self.place.at_data_table() {
             return Ok(false);
         }
-        let packet = self.next_index;
-        let io = |source| Aedat4Error::Io { offset, source };
+        let offset = self.place.offset;
         let mut head = [0u8; 8];
-        let got = read_full(&mut self.input, &mut head).map_err(io)?;
-        let truncated = |what, needed, available| Aedat4Error::Truncated {
-            offset,
-            packet: Some(packet),
+        let got = read_full(&mut self.input, &mut head)
+            .map_err(|source| Aedat4Error::Io { offset, source })?;
+        let Some((stream_id, size)) = self.place.parse_head(head, got)? else {
+            return Ok(false);
+        };
+        let got =
+            read_reusing(&mut self.input, size as usize, &mut raw.bytes).map_err(|source| {
+                Aedat4Error::Io {
+                    offset: offset + 8,
+                    source,
+                }
+            })? as u64;
+        if got < u64::from(size) {
+            return Err(self.place.truncated("packet", u64::from(size) + 8, got + 8));
+        }
+        raw.info = self.place.advance(stream_id, size, stats);
+        Ok(true)
+    }
+}
+
+impl<R> Framing<R> {
+    /// The input, for reads at offsets, and the place, to move on.
+    pub(crate) fn split(&mut self) -> (&R, &mut Place) {
+        (self.input.get_ref(), &mut self.place)
+    }
+
+    /// Stops reading: every later call of [`Self::next_raw`] returns `Ok(false)`.
+    pub(crate) fn finish(&mut self) {
+        self.place.finish();
+    }
+}
+
+impl Place {
+    /// Stops reading: every later call of [`Framing::next_raw`] returns `Ok(false)`.
+    pub(crate) fn finish(&mut self) {
+        self.finished = true;
+    }
+
+    /// Whether reading has stopped (the end, an error, or [`Self::finish`]).
+    pub(crate) fn is_finished(&self) -> bool {
+        self.finished
+    }
+
+    /// Whether the next packet would start at or past the data table (the end of the packets).
+    pub(crate) fn at_data_table(&self) -> bool {
+        self.data_table.is_some_and(|table| self.offset >= table)
+    }
+
+    /// Offset of the next packet header.
+    pub(crate) fn offset(&self) -> u64 {
+        self.offset
+    }
+
+    /// The incomplete structure at the next packet's offset.
+    pub(crate) fn truncated(&self, what: &'static str, needed: u64, available: u64) -> Aedat4Error {
+        Aedat4Error::Truncated {
+            offset: self.offset,
+            packet: Some(self.next_index),
             what,
             needed,
             available,
-        };
-        match (got, table) {
-            (0, None) => return Ok(false),
+        }
+    }
+
+    /// The stream and content size of the next packet from the `got` bytes of its header
+    /// (`None` at the end of an unfinished file); a header that cannot be right is an error.
+    pub(crate) fn parse_head(
+        &self,
+        head: [u8; 8],
+        got: usize,
+    ) -> Result<Option<(i32, u32)>, Aedat4Error> {
+        let (offset, packet) = (self.offset, self.next_index);
+        match (got, self.data_table) {
+            (0, None) => return Ok(None),
             (0, Some(table)) => {
-                return Err(truncated(
+                return Err(self.truncated(
                     "the data table (the file ends before it)",
                     table - offset,
                     0,
                 ))
             }
             (8, _) => {}
-            _ => return Err(truncated("packet header", 8, got as u64)),
+            _ => return Err(self.truncated("packet header", 8, got as u64)),
         }
         let [s0, s1, s2, s3, z0, z1, z2, z3] = head;
         let stream_id = i32::from_le_bytes([s0, s1, s2, s3]);
@@ -212,37 +275,36 @@ impl<R: Read> Framing<R> {
                 size,
             });
         };
-        let limit = self.limit;
-        if size as usize > limit {
+        if size as usize > self.limit {
             return Err(Aedat4Error::PacketTooLarge {
                 offset,
                 packet,
                 stream_id,
-                limit: limit as u64,
+                limit: self.limit as u64,
                 decompressed: false,
             });
         }
-        let got =
-            read_reusing(&mut self.input, size as usize, &mut raw.bytes).map_err(|source| {
-                Aedat4Error::Io {
-                    offset: offset + 8,
-                    source,
-                }
-            })? as u64;
-        if got < u64::from(size) {
-            return Err(truncated("packet", u64::from(size) + 8, got + 8));
-        }
-        raw.info = PacketInfo {
-            index: packet,
-            offset,
+        Ok(Some((stream_id, size)))
+    }
+
+    /// Moves past the next packet, `size` bytes of `stream_id`; where it was.
+    pub(crate) fn advance(
+        &mut self,
+        stream_id: i32,
+        size: u32,
+        stats: &mut Aedat4Stats,
+    ) -> PacketInfo {
+        let info = PacketInfo {
+            index: self.next_index,
+            offset: self.offset,
             stream_id,
             size,
         };
-        self.offset = offset + 8 + u64::from(size);
+        self.offset += 8 + u64::from(size);
         self.next_index += 1;
         stats.bytes_read = self.offset;
         stats.packets += 1;
-        Ok(true)
+        info
     }
 }
 
@@ -251,7 +313,7 @@ impl<R> std::fmt::Debug for Aedat4Reader<R> {
         f.debug_struct("Aedat4Reader")
             .field("header", &self.header)
             .field("stats", &self.stats)
-            .field("finished", &self.framing.finished)
+            .field("finished", &self.framing.place.finished)
             .finish_non_exhaustive()
     }
 }

@@ -1,6 +1,6 @@
 //! Tiny valid files built by hand: every kind of packet, every compression, the parallel mode.
 
-use std::io::Write;
+use std::io::{Cursor, Write};
 use std::ops::ControlFlow;
 
 use flatbuffers::{FlatBufferBuilder, WIPOffset};
@@ -425,7 +425,7 @@ fn parallel_matches_sequential_in_order() {
         let bytes = file(compression, &packets, true);
         let (sequential, stats) = read_all(&bytes).unwrap();
         for workers in [1, 2, 3, 7] {
-            let mut reader = Aedat4Reader::new(&bytes[..]).unwrap();
+            let mut reader = Aedat4Reader::new(Cursor::new(&bytes[..])).unwrap();
             let mut all = All::default();
             let mut indices = Vec::new();
             let options = ParallelOptions { workers, ahead: 5 };
@@ -448,7 +448,7 @@ fn parallel_matches_sequential_in_order() {
         }
     }
     let bytes = file(Compression::Lz4, &packets, true);
-    let mut reader = Aedat4Reader::new(&bytes[..]).unwrap();
+    let mut reader = Aedat4Reader::new(Cursor::new(&bytes[..])).unwrap();
     let mut seen = 0;
     reader
         .for_each_parallel(ParallelOptions::default(), |_, _| {

@@ -147,19 +147,44 @@ fn raw_file_as(compression: Compression, packets: &[(i32, i32, &[u8])]) -> Vec<u
 }
 
 /// Reads `bytes` to the end, returning the events and every error.
+///
+/// Reads them in parallel too (workers reading at offsets), which must stop at the first error
+/// with the same error, after the same events.
 fn errors_of(bytes: &[u8], options: Aedat4Options) -> (usize, Vec<Aedat4Error>) {
     let mut reader = Aedat4Reader::with_options(bytes, options).unwrap();
     let mut packet = Packet::default();
     let (mut events, mut errors) = (0, Vec::new());
+    let mut before_first_error = None;
     loop {
         match reader.next_packet(&mut packet) {
             Ok(true) => events += packet.events.len(),
             Ok(false) => break,
             Err(e) => {
                 assert!(packet.is_empty());
+                before_first_error.get_or_insert(events);
                 errors.push(e);
             }
         }
+    }
+    for workers in [1, 2, 3] {
+        let mut reader = Aedat4Reader::with_options(std::io::Cursor::new(bytes), options).unwrap();
+        let mut parallel = 0;
+        let result =
+            reader.for_each_parallel(ParallelOptions { workers, ahead: 4 }, |_, packet| {
+                parallel += packet.events.len();
+                std::ops::ControlFlow::Continue(())
+            });
+        let error = result.err().map(|e| e.to_string());
+        assert_eq!(
+            error,
+            errors.first().map(|e| e.to_string()),
+            "{workers} workers"
+        );
+        assert_eq!(
+            parallel,
+            before_first_error.unwrap_or(events),
+            "{workers} workers"
+        );
     }
     (events, errors)
 }
@@ -368,7 +393,7 @@ fn survive(bytes: &[u8]) {
             }
         }
     }
-    if let Ok(mut reader) = Aedat4Reader::with_options(bytes, options) {
+    if let Ok(mut reader) = Aedat4Reader::with_options(std::io::Cursor::new(bytes), options) {
         let _ = reader.for_each_parallel(
             ParallelOptions {
                 workers: 2,
