@@ -7,7 +7,8 @@
 //!   run, by dv-processing's `MonoCameraRecording` through `../shared/peers/dv_read_aedat4.py`
 //!   (the peers folder: `$PREDATOR_PEERS`, else `<workspace>/../shared/peers`).
 //!
-//! Every file is read once before timing, so all readers see it in the page cache.
+//! Every file is read once before timing, so all readers see it in the page cache. The AEDAT 4.0
+//! readers take turns in rounds, so that load from elsewhere on a shared machine falls on all.
 
 // The peer helpers of the interop tests (the bench uses only some of them).
 #[path = "../tests/common/mod.rs"]
@@ -27,6 +28,8 @@ use predator_sensor::aedat2::{Aedat2Reader, Aedat2Writer, Packet};
 use predator_sensor::{SyntheticParams, SyntheticSource};
 
 const RUNS: usize = 5;
+/// Rounds of the AEDAT 4.0 readers, each `RUNS` runs of predator's two and of dv-processing.
+const ROUNDS: usize = 3;
 /// Events per packet, as the replay asks for them.
 const PACKET_EVENTS: usize = 8192;
 
@@ -70,7 +73,8 @@ fn read_aedat2(path: &Path) -> (u64, Duration) {
 fn read_aedat4(path: &Path, workers: usize) -> (u64, Duration) {
     let start = Instant::now();
     let file = std::fs::File::open(path).expect("open");
-    let mut reader = Aedat4Reader::new(BufReader::with_capacity(1 << 20, file)).expect("header");
+    // The file itself: the reader buffers it (a BufReader around it would cost a copy).
+    let mut reader = Aedat4Reader::new(file).expect("header");
     let mut n = 0u64;
     if workers <= 1 {
         let mut packet = Packet::default();
@@ -90,6 +94,12 @@ fn read_aedat4(path: &Path, workers: usize) -> (u64, Duration) {
             .expect("decode");
     }
     (n, start.elapsed())
+}
+
+/// The median of `values` (not empty).
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
 }
 
 /// Median of `RUNS` runs of `f` (events, time) in M events/s.
@@ -145,10 +155,19 @@ fn aedat4_rows(dir: &Path, events: u64) -> Vec<(String, f64, f64, Option<f64>, f
         .into_iter()
         .map(|(name, goal)| {
             let path = dir.join(format!("bench_{name}.aedat4"));
-            let seq = median_meps(|| read_aedat4(&path, 1), events);
-            let par = median_meps(|| read_aedat4(&path, workers), events);
-            let peer = peer_meps(&python, &path);
-            (name.to_string(), seq, par, peer, goal)
+            // Rounds of the three readers one after the other, so that a burst of load on this
+            // shared machine falls on all of them alike; each figure is the median of its
+            // rounds' medians.
+            let mut rounds = (Vec::new(), Vec::new(), Vec::new());
+            for _ in 0..ROUNDS {
+                rounds.0.push(median_meps(|| read_aedat4(&path, 1), events));
+                rounds.1.push(median_meps(|| read_aedat4(&path, workers), events));
+                if let Some(peer) = peer_meps(&python, &path) {
+                    rounds.2.push(peer);
+                }
+            }
+            let peer = (rounds.2.len() == ROUNDS).then(|| median(rounds.2));
+            (name.to_string(), median(rounds.0), median(rounds.1), peer, goal)
         })
         .collect()
 }
@@ -187,7 +206,8 @@ fn main() {
     if !rows.is_empty() {
         println!();
         println!(
-            "AEDAT 4.0 written by dv-processing, {aedat4_events} events, median M ev/s ({} cores):",
+            "AEDAT 4.0 written by dv-processing, {aedat4_events} events, median M ev/s of {ROUNDS} \
+             rounds ({} cores):",
             std::thread::available_parallelism().map_or(2, usize::from)
         );
         println!(
