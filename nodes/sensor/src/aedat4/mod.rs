@@ -120,5 +120,5 @@ pub use decode::{Aedat4Skips, Aedat4Stats, PacketInfo};
 pub use error::Aedat4Error;
 pub(crate) use header::parse_io_header;
 pub use header::{Aedat4Header, Aedat4Stream, Compression, StreamKind};
-pub use parallel::{ParallelOptions, ReadAt, MAX_WORKERS};
+pub use parallel::{ParallelOptions, ReadAt, MAX_AHEAD, MAX_WORKERS};
 pub use reader::{Aedat4Options, Aedat4Reader, DEFAULT_MAX_HEADER_BYTES, DEFAULT_MAX_PACKET_BYTES};

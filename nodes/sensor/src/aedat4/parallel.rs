@@ -1,12 +1,14 @@
-//! Decoding on several threads: the calling thread walks the packet headers, workers read,
-//! decompress and decode the packets, and the results come back in file order.
+//! Decoding on several threads: the calling thread walks the packet headers, the decoders (the
+//! calling thread and workers) read, decompress and decode the packets, and the results come
+//! back in file order.
 //!
-//! Each worker reads its packets itself, at their offsets ([`ReadAt`]): the copy out of the
-//! page cache (half the work of an uncompressed file) is spread over the workers too, and a
-//! packet's bytes are read, decoded and held on the one core. Packet `n` goes to worker
-//! `n % workers`, and each worker answers its packets in the order it got them, so the calling
-//! thread receives packet `n` from that worker's answer channel: no reordering buffer. Each
-//! worker keeps its own set of buffers, so they stay in its core's cache.
+//! Each decoder reads its packets itself, at their offsets ([`ReadAt`]): the copy out of the
+//! page cache (half the work of an uncompressed file) is spread over the threads too, and a
+//! packet's bytes are read, decoded and held on the one core. Packet `n` goes to decoder
+//! `n % decoders`, and each worker answers its packets in the order it got them, so the calling
+//! thread receives packet `n` from that worker's answer channel (or decodes it, if it is its
+//! own): no reordering buffer. Each decoder keeps its own set of buffers, so they stay in its
+//! core's cache.
 
 use std::fs::File;
 use std::io::{self, Cursor, ErrorKind};
@@ -21,6 +23,8 @@ use super::reader::{Aedat4Reader, Place};
 
 /// Most workers [`Aedat4Reader::for_each_parallel`] starts.
 pub const MAX_WORKERS: usize = 64;
+/// Most packets [`Aedat4Reader::for_each_parallel`] keeps in flight.
+pub const MAX_AHEAD: usize = 1024;
 
 /// Input that can be read at any offset, from several threads at once, without a cursor:
 /// a file, or bytes in memory.
@@ -75,9 +79,10 @@ fn read_full_at<R: ReadAt + ?Sized>(input: &R, buf: &mut [u8], offset: u64) -> i
 /// How [`Aedat4Reader::for_each_parallel`] spreads the work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ParallelOptions {
-    /// Decoding threads, `1..=`[`MAX_WORKERS`] (clamped).
+    /// Decoding threads, the calling one included, `1..=`[`MAX_WORKERS`] (clamped); 1 decodes
+    /// on the calling thread alone.
     pub workers: usize,
-    /// Packets in flight: read but not yet handed out (at least `workers`; raised to it).
+    /// Packets in flight: read but not yet handed out (`workers..=`[`MAX_AHEAD`]; clamped).
     /// Memory is about `ahead` times the largest packet, stored and decoded.
     pub ahead: usize,
 }
@@ -134,10 +139,11 @@ fn read_content<R: ReadAt + ?Sized>(input: &R, raw: &mut RawPacket) -> Result<()
 }
 
 impl<R: ReadAt> Aedat4Reader<R> {
-    /// Decodes the rest of the file on `options.workers` threads, handing each packet to `f` in
-    /// file order on the calling thread, filled as [`Self::next_packet`] would have filled it.
+    /// Decodes the rest of the file on `options.workers` threads, the calling one included,
+    /// handing each packet to `f` in file order on the calling thread, filled as
+    /// [`Self::next_packet`] would have filled it.
     ///
-    /// The workers read the packets at their offsets (the input's cursor is not used), so the
+    /// The threads read the packets at their offsets (the input's cursor is not used), so the
     /// input must not change meanwhile; its size is taken once, at the start.
     ///
     /// Stops when `f` returns [`ControlFlow::Break`], at the end of the file, or at the first
@@ -152,8 +158,8 @@ impl<R: ReadAt> Aedat4Reader<R> {
     where
         F: FnMut(&PacketInfo, &Packet) -> ControlFlow<()>,
     {
-        let workers = options.workers.clamp(1, MAX_WORKERS);
-        let ahead = options.ahead.max(workers);
+        let decoders = options.workers.clamp(1, MAX_WORKERS);
+        let ahead = options.ahead.clamp(decoders, MAX_AHEAD);
         let Self {
             framing,
             header,
@@ -170,28 +176,34 @@ impl<R: ReadAt> Aedat4Reader<R> {
             offset: place.offset(),
             source,
         });
+        let work = |scratch: &mut Scratch, job: &mut Job| {
+            job.stats = Aedat4Stats::default();
+            let result = read_content(input, &mut job.raw).and_then(|()| {
+                decode(
+                    header,
+                    limit,
+                    &job.raw,
+                    scratch,
+                    &mut job.packet,
+                    &mut job.stats,
+                )
+            });
+            job.result = Some(result);
+        };
         let result = std::thread::scope(|scope| {
             let size = size?;
-            let mut to_workers = Vec::with_capacity(workers);
-            let mut from_workers = Vec::with_capacity(workers);
-            for _ in 0..workers {
+            // Decoder 0 is the calling thread: its packets wait in `mine` until their turn, so
+            // that there are as many busy threads as decoders (a calling thread that only
+            // waited would wake up, and take a core from a worker, for every packet).
+            let mut to_workers = Vec::with_capacity(decoders - 1);
+            let mut from_workers = Vec::with_capacity(decoders - 1);
+            for _ in 1..decoders {
                 let (job_tx, job_rx) = mpsc::channel::<Job>();
                 let (done_tx, done_rx) = mpsc::channel::<Job>();
                 scope.spawn(move || {
                     let mut scratch = Scratch::default();
                     for mut job in job_rx {
-                        job.stats = Aedat4Stats::default();
-                        let result = read_content(input, &mut job.raw).and_then(|()| {
-                            decode(
-                                header,
-                                limit,
-                                &job.raw,
-                                &mut scratch,
-                                &mut job.packet,
-                                &mut job.stats,
-                            )
-                        });
-                        job.result = Some(result);
+                        work(&mut scratch, &mut job);
                         if done_tx.send(job).is_err() {
                             break;
                         }
@@ -200,10 +212,12 @@ impl<R: ReadAt> Aedat4Reader<R> {
                 to_workers.push(job_tx);
                 from_workers.push(done_rx);
             }
-            // Each worker's own buffers: a packet's job comes back to the worker that had it.
-            let mut free: Vec<Vec<Job>> = (0..workers)
-                .map(|w| {
-                    let jobs = ahead / workers + usize::from(w < ahead % workers);
+            let mut scratch = Scratch::default();
+            let mut mine = std::collections::VecDeque::new();
+            // Each decoder's own buffers: a packet's job comes back to the decoder that had it.
+            let mut free: Vec<Vec<Job>> = (0..decoders)
+                .map(|d| {
+                    let jobs = ahead / decoders + usize::from(d < ahead % decoders);
                     (0..jobs).map(|_| Job::default()).collect()
                 })
                 .collect();
@@ -211,24 +225,26 @@ impl<R: ReadAt> Aedat4Reader<R> {
             let mut read_error = None;
             loop {
                 while read_error.is_none() && sent - delivered < ahead as u64 {
-                    let worker = (sent % workers as u64) as usize;
-                    let Some(mut job) = free[worker].pop() else {
+                    let decoder = (sent % decoders as u64) as usize;
+                    let Some(mut job) = free[decoder].pop() else {
                         break;
                     };
                     match next_place(input, place, size, stats) {
                         Ok(Some(info)) => {
                             job.raw.info = info;
-                            if to_workers[worker].send(job).is_err() {
+                            if decoder == 0 {
+                                mine.push_back(job);
+                            } else if to_workers[decoder - 1].send(job).is_err() {
                                 return Ok(());
                             }
                             sent += 1;
                         }
                         Ok(None) => {
-                            free[worker].push(job);
+                            free[decoder].push(job);
                             break;
                         }
                         Err(error) => {
-                            free[worker].push(job);
+                            free[decoder].push(job);
                             read_error = Some(error);
                         }
                     }
@@ -236,9 +252,18 @@ impl<R: ReadAt> Aedat4Reader<R> {
                 if delivered == sent {
                     return read_error.map_or(Ok(()), Err);
                 }
-                let worker = (delivered % workers as u64) as usize;
-                let Ok(job) = from_workers[worker].recv() else {
-                    return Ok(());
+                let decoder = (delivered % decoders as u64) as usize;
+                let job = if decoder == 0 {
+                    let Some(mut job) = mine.pop_front() else {
+                        return Ok(()); // cannot be: packet `delivered` was queued here
+                    };
+                    work(&mut scratch, &mut job);
+                    job
+                } else {
+                    let Ok(job) = from_workers[decoder - 1].recv() else {
+                        return Ok(());
+                    };
+                    job
                 };
                 delivered += 1;
                 stats.add_decoded(&job.stats);
@@ -250,7 +275,7 @@ impl<R: ReadAt> Aedat4Reader<R> {
                         }
                     }
                 }
-                free[worker].push(job);
+                free[decoder].push(job);
             }
             // Dropping `to_workers` here ends the workers; the scope joins them.
         });

@@ -38,7 +38,8 @@ impl Default for Aedat4Options {
 /// Reads an AEDAT 4.0 file packet by packet, in memory bounded by the largest packet.
 ///
 /// The rules it applies are in the [module documentation](super). Wrap a file in nothing: the
-/// reader buffers 64 KiB itself. [`Self::for_each_parallel`] decodes on several threads.
+/// reader buffers 64 KiB itself. [`Self::for_each_parallel`] decodes on several threads an input
+/// that can be read at offsets ([`ReadAt`](super::ReadAt): a file, a cursor over bytes).
 pub struct Aedat4Reader<R> {
     pub(crate) framing: Framing<R>,
     pub(crate) header: Aedat4Header,

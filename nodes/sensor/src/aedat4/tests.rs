@@ -428,7 +428,9 @@ fn parallel_matches_sequential_in_order() {
             let mut reader = Aedat4Reader::new(Cursor::new(&bytes[..])).unwrap();
             let mut all = All::default();
             let mut indices = Vec::new();
-            let options = ParallelOptions { workers, ahead: 5 };
+            // `usize::MAX` packets ahead is clamped, not allocated.
+            let ahead = if workers == 3 { usize::MAX } else { 5 };
+            let options = ParallelOptions { workers, ahead };
             reader
                 .for_each_parallel(options, |info, packet| {
                     indices.push(info.index);
