@@ -1,10 +1,10 @@
-//! Arbitrary bytes into the AEDAT 4.0 reader: it must refuse or decode, never panic, never
-//! allocate without bound.
+//! Arbitrary bytes into the AEDAT 4.0 reader, sequential and parallel: it must refuse or
+//! decode, never panic, never allocate without bound, and both modes must agree.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use predator_sensor::aedat2::Packet;
-use predator_sensor::aedat4::{Aedat4Options, Aedat4Reader};
+use predator_sensor::aedat4::{Aedat4Options, Aedat4Reader, ParallelOptions};
 
 fuzz_target!(|data: &[u8]| {
     let options = Aedat4Options {
@@ -15,11 +15,28 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let mut packet = Packet::default();
+    let mut sequential = 0;
     // A packet error ends the file or skips the packet; either way the reader moves on.
-    for _ in 0..10_000 {
+    let first_error = loop {
         match reader.next_packet(&mut packet) {
-            Ok(true) => {}
-            Ok(false) | Err(_) => break,
+            Ok(true) => sequential += packet.events.len(),
+            Ok(false) => break None,
+            Err(error) => break Some(error.to_string()),
         }
-    }
+    };
+    // The parallel reader (workers reading at offsets) stops at the same first error, after
+    // the same events.
+    let mut reader = Aedat4Reader::with_options(std::io::Cursor::new(data), options)
+        .expect("opened once already");
+    let mut parallel = 0;
+    let options = ParallelOptions {
+        workers: 2,
+        ahead: 3,
+    };
+    let result = reader.for_each_parallel(options, |_, packet| {
+        parallel += packet.events.len();
+        std::ops::ControlFlow::Continue(())
+    });
+    assert_eq!(result.err().map(|e| e.to_string()), first_error);
+    assert_eq!(parallel, sequential);
 });
