@@ -29,7 +29,7 @@ use predator_sensor::{SyntheticParams, SyntheticSource};
 
 const RUNS: usize = 5;
 /// Rounds of the AEDAT 4.0 readers, each `RUNS` runs of predator's two and of dv-processing.
-const ROUNDS: usize = 3;
+const ROUNDS: usize = 5;
 /// Events per packet, as the replay asks for them.
 const PACKET_EVENTS: usize = 8192;
 
@@ -161,13 +161,21 @@ fn aedat4_rows(dir: &Path, events: u64) -> Vec<(String, f64, f64, Option<f64>, f
             let mut rounds = (Vec::new(), Vec::new(), Vec::new());
             for _ in 0..ROUNDS {
                 rounds.0.push(median_meps(|| read_aedat4(&path, 1), events));
-                rounds.1.push(median_meps(|| read_aedat4(&path, workers), events));
+                rounds
+                    .1
+                    .push(median_meps(|| read_aedat4(&path, workers), events));
                 if let Some(peer) = peer_meps(&python, &path) {
                     rounds.2.push(peer);
                 }
             }
             let peer = (rounds.2.len() == ROUNDS).then(|| median(rounds.2));
-            (name.to_string(), median(rounds.0), median(rounds.1), peer, goal)
+            (
+                name.to_string(),
+                median(rounds.0),
+                median(rounds.1),
+                peer,
+                goal,
+            )
         })
         .collect()
 }
