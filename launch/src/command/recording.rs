@@ -1,12 +1,13 @@
 //! `predator recording`: look inside a recording, or make one from the synthetic scene.
 
 use std::io::{BufWriter, IsTerminal};
+use std::ops::ControlFlow;
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
 use predator_messages::DvsEvent;
-use predator_sensor::aedat2::{Aedat2Writer, Packet};
+use predator_sensor::aedat2::Aedat2Writer;
 use predator_sensor::labels::{write_labels, Label, Target};
 use predator_sensor::recording::Recording;
 use predator_sensor::{SyntheticParams, SyntheticSource};
@@ -56,10 +57,9 @@ pub fn info(path: &Path) -> anyhow::Result<Info> {
     let mut reader = Recording::open(path)?;
     let progress = std::io::stderr().is_terminal() && size > 50_000_000;
     let mut last_progress = Instant::now();
-    let mut packet = Packet::default();
     let (mut first, mut last, mut on) = (None::<i64>, None::<i64>, 0u64);
     let mut bins: Vec<u64> = Vec::new();
-    while reader.next_packet(&mut packet)? {
+    reader.for_each_packet(|packet, bytes_read| {
         for e in &packet.events {
             let t0 = *first.get_or_insert(e.t_us);
             last = Some(e.t_us);
@@ -72,11 +72,12 @@ pub fn info(path: &Path) -> anyhow::Result<Info> {
             bins[bin] += 1;
         }
         if progress && last_progress.elapsed().as_millis() > 200 {
-            let pct = 100.0 * reader.counts().bytes_read as f64 / size.max(1) as f64;
+            let pct = 100.0 * bytes_read as f64 / size.max(1) as f64;
             eprint!("\rreading: {pct:5.1}%");
             last_progress = Instant::now();
         }
-    }
+        ControlFlow::Continue(())
+    })?;
     if progress {
         eprintln!("\rreading: 100.0%");
     }

@@ -3,11 +3,12 @@
 
 use std::fs::File;
 use std::io::{BufReader, Read};
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use crate::aedat2::{Aedat2Error, Aedat2Reader, Packet};
 use crate::aedat3::{Aedat3Error, Aedat3Reader};
-use crate::aedat4::{Aedat4Error, Aedat4Reader, StreamKind};
+use crate::aedat4::{Aedat4Error, Aedat4Reader, ParallelOptions, StreamKind};
 
 /// Events per packet asked of the AEDAT 2.0 reader (the other formats have packets of their own).
 const PACKET_EVENTS: usize = 8192;
@@ -196,6 +197,36 @@ impl Recording {
                 source,
             }),
         }
+    }
+
+    /// Decodes the rest of the recording, handing `f` each packet in file order with the bytes
+    /// read up to its end, until `f` breaks or the recording ends (`Ok`), or the first error.
+    ///
+    /// AEDAT 4.0 packets are decoded on every core while the order is kept
+    /// ([`Aedat4Reader::for_each_parallel`]); the other formats, on the calling thread. The
+    /// recording is at its end afterwards.
+    pub fn for_each_packet<F>(&mut self, mut f: F) -> Result<(), RecordingError>
+    where
+        F: FnMut(&Packet, u64) -> ControlFlow<()>,
+    {
+        if let Reader::V4(r) = &mut self.reader {
+            let path = &self.path;
+            return r
+                .for_each_parallel(ParallelOptions::default(), |info, packet| {
+                    f(packet, info.offset + 8 + u64::from(info.size))
+                })
+                .map_err(|source| RecordingError::Aedat4 {
+                    path: path.clone(),
+                    source,
+                });
+        }
+        let mut packet = Packet::default();
+        while self.next_packet(&mut packet)? {
+            if f(&packet, self.counts().bytes_read).is_break() {
+                break;
+            }
+        }
+        Ok(())
     }
 
     /// What was read so far.

@@ -21,7 +21,7 @@ use super::decode::{decode, Aedat4Stats, PacketInfo, RawPacket, Scratch};
 use super::error::Aedat4Error;
 use super::reader::{Aedat4Reader, Place};
 
-/// Most workers [`Aedat4Reader::for_each_parallel`] starts.
+/// Most decoding threads [`Aedat4Reader::for_each_parallel`] uses, the calling one included.
 pub const MAX_WORKERS: usize = 64;
 /// Most packets [`Aedat4Reader::for_each_parallel`] keeps in flight.
 pub const MAX_AHEAD: usize = 1024;
@@ -100,7 +100,7 @@ impl Default for ParallelOptions {
     }
 }
 
-/// A packet on its way through a worker, and what reading and decoding it gave.
+/// A packet on its way through a decoder, and what reading and decoding it gave.
 #[derive(Default)]
 struct Job {
     raw: RawPacket,
