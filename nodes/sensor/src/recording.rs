@@ -245,33 +245,24 @@ impl Recording {
             }
             Reader::V3(r) => {
                 let s = r.stats();
-                let k = &s.skipped;
                 RecordingCounts {
                     bytes_read: s.bytes_read,
                     events: s.dvs_events,
                     frames: s.frames,
                     imu_samples: s.imu_samples,
                     special_events: s.special_events,
-                    skipped: s.invalid_packets
-                        + k.invalid_events
-                        + k.events_out_of_range
-                        + k.frames_bad_size
-                        + k.frames_unsupported_channels,
+                    skipped: s.skipped_total(),
                 }
             }
             Reader::V4(r) => {
                 let s = r.stats();
-                let k = &s.skipped;
                 RecordingCounts {
                     bytes_read: s.bytes_read,
                     events: s.dvs_events,
                     frames: s.frames,
                     imu_samples: s.imu_samples,
                     special_events: s.triggers,
-                    skipped: s.invalid_packets
-                        + k.events_out_of_range
-                        + k.frames_too_large
-                        + k.frames_unsupported_format,
+                    skipped: s.skipped_total(),
                 }
             }
         }

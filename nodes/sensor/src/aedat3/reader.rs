@@ -82,6 +82,19 @@ pub struct Aedat3Stats {
     pub skipped: Aedat3Skips,
 }
 
+impl Aedat3Stats {
+    /// Items skipped or refused in total: invalid packets, invalid and out-of-range events,
+    /// unusable frames (packets of other types are not counted: they are not errors).
+    pub fn skipped_total(&self) -> u64 {
+        let k = &self.skipped;
+        self.invalid_packets
+            + k.invalid_events
+            + k.events_out_of_range
+            + k.frames_bad_size
+            + k.frames_unsupported_channels
+    }
+}
+
 /// The header fields of one packet.
 #[derive(Debug, Clone, Copy)]
 struct PacketHeader {

@@ -70,6 +70,16 @@ pub struct Aedat4Stats {
 }
 
 impl Aedat4Stats {
+    /// Items skipped or refused in total: invalid packets, out-of-range events, unusable
+    /// frames (packets of other kinds are not counted: they are not errors).
+    pub fn skipped_total(&self) -> u64 {
+        let k = &self.skipped;
+        self.invalid_packets
+            + k.events_out_of_range
+            + k.frames_too_large
+            + k.frames_unsupported_format
+    }
+
     /// Adds the item counts of `delta` (not `bytes_read` and `packets`, which the reader keeps).
     pub(crate) fn add_decoded(&mut self, delta: &Self) {
         self.decompressed_bytes += delta.decompressed_bytes;
