@@ -104,7 +104,8 @@ pub struct SpecialEvent {
 pub struct Packet {
     /// DVS events in jAER coordinates (origin lower-left).
     pub events: Vec<DvsEvent>,
-    /// Completed APS frames (at most one per packet), boxed: each is about 180 kB.
+    /// Completed APS frames, boxed: each is about 180 kB. At most one per packet, but up to
+    /// [`MAX_FRAMES_PER_PACKET`](crate::aedat3::MAX_FRAMES_PER_PACKET) from AEDAT 3.1.
     pub frames: Vec<Box<ApsFrame>>,
     /// IMU samples.
     pub imu: Vec<ImuSample>,

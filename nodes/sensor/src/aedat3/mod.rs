@@ -3,7 +3,8 @@
 //! An AEDAT 3.1 file is an ASCII header of `#` lines ending at `#!END-HEADER\r\n`, then
 //! little-endian packets: a 28-byte header and `eventCapacity * eventSize` bytes of events of one
 //! type. [`Aedat3Reader`] decodes a file of any size in memory bounded by its largest packet
-//! ([`Aedat3Options::max_packet_bytes`], 64 MiB by default), never panics whatever the bytes,
+//! ([`Aedat3Options::max_packet_bytes`], 64 MiB by default) and by [`MAX_FRAMES_PER_PACKET`]
+//! decoded frames (a packet of more is refused), never panics whatever the bytes,
 //! and hands out the same [`Packet`](crate::aedat2::Packet) as the AEDAT 2.0 reader.
 //!
 //! ```no_run
@@ -79,5 +80,5 @@ pub use error::Aedat3Error;
 pub use header::{camera_size, Aedat3Header, MAX_HEADER_BYTES};
 pub use reader::{
     Aedat3Options, Aedat3Reader, Aedat3Skips, Aedat3Stats, DEFAULT_MAX_PACKET_BYTES, FRAME_EVENT,
-    IMU6_EVENT, PACKET_HEADER_BYTES, POLARITY_EVENT, SPECIAL_EVENT,
+    IMU6_EVENT, MAX_FRAMES_PER_PACKET, PACKET_HEADER_BYTES, POLARITY_EVENT, SPECIAL_EVENT,
 };

@@ -25,6 +25,10 @@ pub const FRAME_EVENT: i16 = 2;
 pub const IMU6_EVENT: i16 = 3;
 /// Bytes of a frame event before its pixels.
 const FRAME_HEADER_BYTES: usize = 36;
+/// Most frames one packet may hold: each decoded frame is a full [`ApsFrame`] (about 180 kB)
+/// however small in the file, so without a bound a packet of tiny frames could claim
+/// thousands of times its size in memory. cAER writes one frame per packet.
+pub const MAX_FRAMES_PER_PACKET: usize = 16;
 /// Bytes the reader buffers from its input.
 const BUFFER: usize = 64 * 1024;
 
@@ -232,6 +236,11 @@ impl<R: Read> Aedat3Reader<R> {
             SPECIAL_EVENT if header.event_size != 8 => Err(wrong_size("8")),
             IMU6_EVENT if header.event_size != 36 => Err(wrong_size("36")),
             FRAME_EVENT if header.event_size < FRAME_HEADER_BYTES => Err(wrong_size("36 or more")),
+            FRAME_EVENT if header.number > MAX_FRAMES_PER_PACKET => Err(invalid(format!(
+                "{} frames in one packet; at most {MAX_FRAMES_PER_PACKET} are decoded (each is a \
+                 whole APS frame in memory)",
+                header.number
+            ))),
             POLARITY_EVENT => {
                 for event in events {
                     let data = u32_at(event, 0);

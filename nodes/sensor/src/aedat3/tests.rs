@@ -407,12 +407,16 @@ fn invalid_packets_are_skipped() {
             frame([0; 4], (1, 1), 2, &[], 0),
         ],
     ));
+    // One frame more than a packet may hold, each 1x1: refused, not 17 full frames in memory.
+    let tiny = vec![frame([0; 4], (1, 1), 1, &[64], 2); MAX_FRAMES_PER_PACKET + 1];
+    bytes.extend(packet(2, 38, 0, &tiny));
     bytes.extend(packet(1, 8, 0, &[polarity(5, 1, 2, true, true)]));
     let (all, stats) = read_all(&bytes);
-    assert_eq!(all.errors.len(), 3, "{:?}", all.errors);
-    for (i, e) in all.errors.iter().enumerate() {
+    assert_eq!(all.errors.len(), 4, "{:?}", all.errors);
+    // Packet 3 is read: its frames are skipped, counted.
+    for (e, packet) in all.errors.iter().zip([0, 1, 2, 4]) {
         assert!(
-            matches!(e, Aedat3Error::InvalidPacket { .. }) && e.packet() == Some(i as u64),
+            matches!(e, Aedat3Error::InvalidPacket { .. }) && e.packet() == Some(packet),
             "{e}"
         );
     }
@@ -423,6 +427,14 @@ fn invalid_packets_are_skipped() {
         "{}",
         all.errors[2]
     );
+    assert!(
+        all.errors[3]
+            .to_string()
+            .contains("17 frames in one packet"),
+        "{}",
+        all.errors[3]
+    );
+    assert!(all.frames.is_empty());
     assert_eq!(all.events.len(), 1);
     assert_eq!(
         (
@@ -430,6 +442,6 @@ fn invalid_packets_are_skipped() {
             stats.skipped.frames_bad_size,
             stats.skipped.frames_unsupported_channels
         ),
-        (3, 1, 1)
+        (4, 1, 1)
     );
 }
