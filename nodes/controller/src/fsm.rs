@@ -68,8 +68,10 @@ pub struct FsmParams {
     /// Default true.
     pub analog: bool,
     /// Analog mode: the prey distance at which the approach stops and, with the prey centred,
-    /// the goal is achieved, in metres; `(0, 100]`. Keep it above the field's
-    /// `safety_radius_m`, or the prey itself triggers Avoid first. Default 1.0.
+    /// the goal is achieved, in metres; `(0, 100]`, above the field's `safety_radius_m` (or
+    /// the prey itself would trigger Avoid first). Default 1.2: above the nearest distance the
+    /// extractor gives without help from N, `1/(9 kappa)` = 1.11 m for a sure XL at the default
+    /// `kappa` 0.1, so a prey the CNN sees as XL and centred is caught.
     pub goal_distance_m: f64,
     /// Analog mode: forward speed per metre of distance beyond `goal_distance_m`, in 1/s
     /// (`linear = gain * (distance - goal_distance)`, clamped to `0..=max_linear_mps`);
@@ -121,7 +123,7 @@ impl Default for FsmParams {
             max_angular_radps: FRAC_PI_2,
             approach_angular_radps: FRAC_PI_3,
             analog: true,
-            goal_distance_m: 1.0,
+            goal_distance_m: 1.2,
             approach_distance_gain_per_s: 1.0,
             approach_field_weight: 0.0,
             goal_timeout_s: 3.0,

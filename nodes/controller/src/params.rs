@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{check, check_order, Bounds, ParamsError, Relation};
 use crate::field::FieldParams;
 use crate::fsm::{FsmParams, SafetyParams};
 use crate::ros::{Ros2Params, RosError};
@@ -45,11 +46,11 @@ impl Default for ControllerParams {
 
 /// A parameter of the controller stage out of range.
 #[derive(Debug, thiserror::Error)]
-#[error("{parameter}: {message}")]
+#[error("{message}")]
 pub struct ControllerParamsError {
     /// The parameter as spelled in a config, dotted for a nested table (`field.soft_radius_m`).
     pub parameter: String,
-    /// What is wrong.
+    /// What is wrong, naming the parameter as `parameter` does.
     pub message: String,
 }
 
@@ -60,39 +61,41 @@ impl ControllerParamsError {
     }
 }
 
-fn range(parameter: &str, value: f64, min: f64, max: f64) -> Result<(), ControllerParamsError> {
-    if value.is_finite() && (min..=max).contains(&value) {
-        Ok(())
-    } else {
-        Err(ControllerParamsError {
-            parameter: parameter.into(),
-            message: format!("{value} is out of range {min}..={max}"),
-        })
+/// `e`, a parameter of the group `group` (empty for the top level), with its dotted name.
+fn in_group(group: &'static str) -> impl Fn(ParamsError) -> ControllerParamsError {
+    move |e| {
+        let dot = if group.is_empty() { "" } else { "." };
+        ControllerParamsError {
+            parameter: format!("{group}{dot}{}", e.parameter()),
+            message: format!("{group}{dot}{e}"),
+        }
     }
 }
 
 impl ControllerParams {
     /// Checks every parameter (the ROS 2 domain from `ROS_DOMAIN_ID` is checked at start).
     pub fn validate(&self) -> Result<(), ControllerParamsError> {
-        range("tick_ms", self.tick_ms, 1.0, 100.0)?;
-        range("cmd_keepalive_ms", self.cmd_keepalive_ms, 10.0, 1000.0)?;
-        let prefixed = |group: &str| {
-            let group = group.to_string();
-            move |e: crate::error::ParamsError| ControllerParamsError {
-                parameter: format!("{group}.{}", e.parameter()),
-                message: e.to_string(),
-            }
-        };
-        self.fsm.validate().map_err(prefixed("fsm"))?;
-        self.field.validate().map_err(prefixed("field"))?;
-        self.safety.validate().map_err(prefixed("safety"))?;
-        // Checks across the groups (a turn rate against the speed limit, and so on).
-        crate::fsm::Controller::new(&self.fsm, &self.field, &self.safety).map_err(|e| {
-            ControllerParamsError {
-                parameter: e.parameter().to_string(),
-                message: e.to_string(),
-            }
-        })?;
+        check("tick_ms", self.tick_ms, Bounds::closed(1.0, 100.0)).map_err(in_group(""))?;
+        check(
+            "cmd_keepalive_ms",
+            self.cmd_keepalive_ms,
+            Bounds::closed(10.0, 1000.0),
+        )
+        .map_err(in_group(""))?;
+        self.fsm.validate().map_err(in_group("fsm"))?;
+        self.field.validate().map_err(in_group("field"))?;
+        self.safety.validate().map_err(in_group("safety"))?;
+        // Across the groups: a prey caught inside the hard zone would be avoided first.
+        if self.fsm.analog {
+            check_order(
+                "goal_distance_m",
+                self.fsm.goal_distance_m,
+                Relation::Above,
+                "field.safety_radius_m",
+                self.field.safety_radius_m,
+            )
+            .map_err(in_group("fsm"))?;
+        }
         self.ros2
             .validate()
             .map_err(|e: RosError| ControllerParamsError {
@@ -137,10 +140,26 @@ mod tests {
             ),
             ("[ros2]\ndomain_id = 300\n", "ros2.domain_id"),
             ("[ros2]\nnamespace = \"robot\"\n", "ros2.namespace"),
+            // Across the groups: the goal inside the hard zone.
+            ("[fsm]\ngoal_distance_m = 0.5\n", "fsm.goal_distance_m"),
         ];
         for (text, parameter) in cases {
             let e = parse(text).unwrap().validate().unwrap_err();
             assert_eq!(e.parameter(), parameter, "{text}: {e}");
+            // The message names it once, first, as the launcher's error does after its path.
+            let message = e.to_string();
+            assert!(message.starts_with(parameter), "{text}: {message}");
+            assert_eq!(message.matches(parameter).count(), 1, "{text}: {message}");
         }
+        let e = parse("[fsm]\ngoal_distance_m = 0.5\n")
+            .unwrap()
+            .validate()
+            .unwrap_err();
+        assert!(e.to_string().contains("field.safety_radius_m = 0.7"), "{e}");
+        // Without the analog distance the goal distance is not used.
+        parse("[fsm]\nanalog = false\ngoal_distance_m = 0.5\n")
+            .unwrap()
+            .validate()
+            .unwrap();
     }
 }

@@ -377,14 +377,7 @@ impl Ros2Params {
     /// Checks every value without touching the network (the domain id from `ROS_DOMAIN_ID` is
     /// checked when the node starts, in its own environment).
     pub fn validate(&self) -> Result<(), RosError> {
-        if let Some(d) = self.domain_id {
-            if d > MAX_DOMAIN_ID {
-                return Err(RosError::DomainId {
-                    origin: "ros2.domain_id",
-                    value: d.to_string(),
-                });
-            }
-        }
+        self.resolve_domain_id(None)?;
         self.node_name()?;
         for (parameter, topic) in self.topics() {
             topic_name(parameter, &self.namespace, topic)?;

@@ -144,7 +144,7 @@ impl Extractor {
         &self.params
     }
 
-    /// Back to the start state (used on end-of-stream, or when time goes backwards): leaky
+    /// Back to the start state (used when sensor time goes backwards): leaky
     /// states at 0.5, no previous decision, empty filters, nothing published yet.
     pub fn reset(&mut self) {
         self.leaky.reset();

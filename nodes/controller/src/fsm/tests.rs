@@ -470,8 +470,9 @@ fn the_analog_approach_turns_with_the_bearing_and_drives_with_the_distance() {
     assert_velocity(&c, 1.5, -FRAC_PI_6);
     assert_velocity(&rig.step(at(SIDE_LEFT, -81.0, None), &scan), 1.5, FRAC_PI_3);
     assert_velocity(
+        // 1/s * (2.0 m - the 1.2 m goal distance).
         &rig.step(at(SIDE_LEFT, -40.5, Some(2.0)), &scan),
-        1.0,
+        0.8,
         FRAC_PI_3,
     );
     assert_velocity(&rig.step(at(SIDE_CENTER, 0.0, Some(5.0)), &scan), 1.5, 0.0);
@@ -533,9 +534,11 @@ fn the_goal_is_a_centred_and_close_prey() {
         ..at(SIDE_CENTER, 0.0, d)
     };
     let mut rig = Rig::new(FsmParams::default());
-    assert_eq!(rig.step(xl_at(Some(1.2)), &scan).state, FSM_APPROACH);
+    assert_eq!(rig.step(xl_at(Some(1.3)), &scan).state, FSM_APPROACH);
+    // The nearest the extractor says without N's help: all weight on C-XL, (1/3)/3/kappa with
+    // the default kappa 0.1.
     assert_eq!(
-        rig.step(at(SIDE_CENTER, 0.0, Some(0.9)), &scan).state,
+        rig.step(at(SIDE_CENTER, 0.0, Some(1.0 / 0.9)), &scan).state,
         FSM_GOAL_ACHIEVED
     );
     let mut rig = Rig::new(FsmParams::default());

@@ -13,7 +13,7 @@ fn default_fsm_and_safety_params_are_the_documented_ones_and_valid() {
     assert_eq!(p.max_angular_radps, FRAC_PI_2);
     assert_eq!(p.approach_angular_radps, FRAC_PI_3);
     assert!(p.analog);
-    assert_eq!(p.goal_distance_m, 1.0);
+    assert_eq!(p.goal_distance_m, 1.2);
     assert_eq!(p.approach_distance_gain_per_s, 1.0);
     assert_eq!(p.approach_field_weight, 0.0);
     assert_eq!(p.goal_timeout_s, 3.0);
