@@ -352,12 +352,7 @@ stage = "accumulator"
 fn a_replay_paced_by_the_pipeline_loses_nothing_and_ignores_the_timestamps() {
     let s = Scratch::new("flow");
     let path = synth(&s, "10");
-    let out = run(&["frames", path.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(&["frames", path.to_str().unwrap(), "--json"]);
     let offline = json_lines(&out.stdout).len() as u64;
     assert!(offline > 500, "{offline} offline inputs");
 

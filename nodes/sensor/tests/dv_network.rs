@@ -259,7 +259,8 @@ fn reconnects_when_the_server_restarts() {
         assert_eq!(want.len(), 3000);
         common::check_events(&format!("round {round}"), got, &want);
     }
-    assert!(refused >= 1, "the port was closed between the rounds");
+    // Whether an attempt fell into the gap between the rounds depends on timing; the unit test
+    // `reconnects_after_the_server_goes_away_and_rereads_the_header` makes sure of one.
     let stats = source.stats();
     assert_eq!(
         (stats.connects, stats.reconnects(), stats.losses),
