@@ -97,7 +97,8 @@ fn read_aedat4(path: &Path, workers: usize) -> (u64, Duration) {
 }
 
 /// The median of `values` (not empty).
-fn median(mut values: Vec<f64>) -> f64 {
+fn median(values: &[f64]) -> f64 {
+    let mut values = values.to_vec();
     values.sort_by(f64::total_cmp);
     values[values.len() / 2]
 }
@@ -105,15 +106,14 @@ fn median(mut values: Vec<f64>) -> f64 {
 /// Median of `RUNS` runs of `f` (events, time) in M events/s.
 fn median_meps(mut f: impl FnMut() -> (u64, Duration), expect: u64) -> f64 {
     let _ = f(); // page cache, allocations
-    let mut runs: Vec<f64> = (0..RUNS)
+    let runs: Vec<f64> = (0..RUNS)
         .map(|_| {
             let (n, t) = f();
             assert_eq!(n, expect, "every event decoded");
             n as f64 / t.as_secs_f64() / 1e6
         })
         .collect();
-    runs.sort_by(f64::total_cmp);
-    runs[RUNS / 2]
+    median(&runs)
 }
 
 fn peer_meps(python: &Path, path: &Path) -> Option<f64> {
@@ -133,8 +133,41 @@ fn peer_meps(python: &Path, path: &Path) -> Option<f64> {
     v["median_meps"].as_f64()
 }
 
-/// AEDAT 4.0 rows: (compression, predator sequential, predator parallel, dv-processing, goal).
-fn aedat4_rows(dir: &Path, events: u64) -> Vec<(String, f64, f64, Option<f64>, f64)> {
+/// Decoding threads of the parallel reader: the machine's cores, at least 2.
+fn decoders() -> usize {
+    std::thread::available_parallelism()
+        .map_or(2, usize::from)
+        .max(2)
+}
+
+/// One AEDAT 4.0 file's figures, in M events/s: each round's median of `RUNS` runs.
+struct Aedat4Row {
+    compression: &'static str,
+    goal: f64,
+    sequential: Vec<f64>,
+    parallel: Vec<f64>,
+    /// Empty when a dv-processing round failed.
+    dv_processing: Vec<f64>,
+}
+
+impl Aedat4Row {
+    /// The better of predator's two medians over dv-processing's.
+    fn ratio(&self) -> Option<f64> {
+        (!self.dv_processing.is_empty()).then(|| {
+            median(&self.sequential).max(median(&self.parallel)) / median(&self.dv_processing)
+        })
+    }
+}
+
+/// `min-max` of `values`.
+fn spread(values: &[f64]) -> String {
+    let min = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    format!("{min:.1}-{max:.1}")
+}
+
+/// The AEDAT 4.0 files dv-processing writes, each read in `ROUNDS` rounds.
+fn aedat4_rows(dir: &Path, events: u64) -> Vec<Aedat4Row> {
     let Some(python) = common::peer_python() else {
         println!(
             "AEDAT 4.0: needs dv-processing to write the files ({})",
@@ -148,34 +181,33 @@ fn aedat4_rows(dir: &Path, events: u64) -> Vec<(String, f64, f64, Option<f64>, f
         &common::script("write_aedat4.py"),
         &[out, "--bench", &events.to_string()],
     );
-    let workers = std::thread::available_parallelism()
-        .map_or(2, usize::from)
-        .max(2);
     [("NONE", 1.0), ("LZ4", 1.5), ("ZSTD", 1.5)]
         .into_iter()
-        .map(|(name, goal)| {
-            let path = dir.join(format!("bench_{name}.aedat4"));
-            // Rounds of the three readers one after the other, so that a burst of load on this
-            // shared machine falls on all of them alike; each figure is the median of its
-            // rounds' medians.
-            let mut rounds = (Vec::new(), Vec::new(), Vec::new());
+        .map(|(compression, goal)| {
+            let path = dir.join(format!("bench_{compression}.aedat4"));
+            // The three readers take turns, so that a burst of load on this shared machine
+            // falls on all of them alike.
+            let mut row = Aedat4Row {
+                compression,
+                goal,
+                sequential: Vec::new(),
+                parallel: Vec::new(),
+                dv_processing: Vec::new(),
+            };
             for _ in 0..ROUNDS {
-                rounds.0.push(median_meps(|| read_aedat4(&path, 1), events));
-                rounds
-                    .1
-                    .push(median_meps(|| read_aedat4(&path, workers), events));
-                if let Some(peer) = peer_meps(&python, &path) {
-                    rounds.2.push(peer);
+                row.sequential
+                    .push(median_meps(|| read_aedat4(&path, 1), events));
+                row.parallel
+                    .push(median_meps(|| read_aedat4(&path, decoders()), events));
+                match peer_meps(&python, &path) {
+                    Some(peer) => row.dv_processing.push(peer),
+                    None => row.dv_processing.clear(),
                 }
             }
-            let peer = (rounds.2.len() == ROUNDS).then(|| median(rounds.2));
-            (
-                name.to_string(),
-                median(rounds.0),
-                median(rounds.1),
-                peer,
-                goal,
-            )
+            if row.dv_processing.len() < ROUNDS {
+                row.dv_processing.clear();
+            }
+            row
         })
         .collect()
 }
@@ -196,7 +228,7 @@ fn main() {
         })
         .collect();
     runs.sort_by(f64::total_cmp);
-    let (best, median) = (runs[RUNS - 1], runs[RUNS / 2]);
+    let (aedat2_best, aedat2_median) = (runs[RUNS - 1], runs[RUNS / 2]);
     println!(
         "decode from page cache, one core: {written} events ({:.0} MB), {RUNS} runs",
         bytes as f64 / 1e6
@@ -206,7 +238,7 @@ fn main() {
         "format", "best M ev/s", "median M ev/s"
     );
     println!(
-        "{:<28} {best:>14.1} {median:>14.1}   (goal: 150)",
+        "{:<28} {aedat2_best:>14.1} {aedat2_median:>14.1}   (goal: 150)",
         "AEDAT 2.0 (jAER)"
     );
     let aedat4_events = 5_000_000;
@@ -222,34 +254,66 @@ fn main() {
             "sequential: Aedat4Reader::next_packet on one thread; parallel: \
              Aedat4Reader::for_each_parallel ({} decoding threads); ratio: the better of the two \
              over dv-processing",
-            std::thread::available_parallelism()
-                .map_or(2, usize::from)
-                .max(2)
+            decoders()
         );
         println!(
             "{:<8} {:>12} {:>12} {:>15} {:>10} {:>6}",
             "packets", "sequential", "parallel", "dv-processing", "ratio", "goal"
         );
-        for (name, seq, par, peer, goal) in &rows {
-            let best = seq.max(*par);
-            let (peer_s, ratio) = match peer {
-                Some(p) => (format!("{p:.1}"), format!("{:.2}x", best / p)),
+        for row in &rows {
+            let (peer, ratio) = match row.ratio() {
+                Some(r) => (
+                    format!("{:.1}", median(&row.dv_processing)),
+                    format!("{r:.2}x"),
+                ),
                 None => ("-".into(), "-".into()),
             };
-            println!("{name:<8} {seq:>12.1} {par:>12.1} {peer_s:>15} {ratio:>10} {goal:>5.1}x");
+            println!(
+                "{:<8} {:>12.1} {:>12.1} {peer:>15} {ratio:>10} {:>5.1}x",
+                row.compression,
+                median(&row.sequential),
+                median(&row.parallel),
+                row.goal
+            );
+        }
+        // The rounds' spread: where the parallel reader moves while the one-thread readers do
+        // not, the host took the other cores for a while.
+        println!();
+        println!("rounds, min-max M ev/s; parallel over sequential in the same round:");
+        for row in &rows {
+            let speedup: Vec<f64> = row
+                .parallel
+                .iter()
+                .zip(&row.sequential)
+                .map(|(p, s)| p / s)
+                .collect();
+            println!(
+                "{:<8} sequential {:>13}  parallel {:>13}  dv-processing {:>13}  parallel/sequential {:.2}-{:.2}x",
+                row.compression,
+                spread(&row.sequential),
+                spread(&row.parallel),
+                if row.dv_processing.is_empty() { "-".to_string() } else { spread(&row.dv_processing) },
+                speedup.iter().copied().fold(f64::INFINITY, f64::min),
+                speedup.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            );
         }
     }
     if json {
         let aedat4: Vec<Value> = rows
             .iter()
-            .map(|(name, seq, par, peer, goal)| {
-                json!({"compression": name, "predator_meps": seq, "predator_parallel_meps": par,
-                       "dv_processing_meps": peer, "goal_ratio": goal})
+            .map(|row| {
+                let peer = (!row.dv_processing.is_empty()).then(|| median(&row.dv_processing));
+                json!({"compression": row.compression,
+                       "predator_meps": median(&row.sequential),
+                       "predator_parallel_meps": median(&row.parallel),
+                       "dv_processing_meps": peer, "ratio": row.ratio(), "goal_ratio": row.goal,
+                       "rounds": {"predator": row.sequential, "predator_parallel": row.parallel,
+                                  "dv_processing": row.dv_processing}})
             })
             .collect();
         println!(
             "{}",
-            json!({"aedat2": {"events": written, "bytes": bytes, "best_meps": best, "median_meps": median},
+            json!({"aedat2": {"events": written, "bytes": bytes, "best_meps": aedat2_best, "median_meps": aedat2_median},
                    "aedat4": aedat4})
         );
     }
