@@ -1,7 +1,7 @@
 //! `predator frames`: the accumulator run offline over a recording, with the same code and the
 //! same default parameters as the live stage, writing the CNN inputs as pictures or JSON lines.
 
-use std::io::{BufReader, IsTerminal, Write};
+use std::io::{IsTerminal, Write};
 use std::time::Instant;
 
 use anyhow::{bail, Context};
@@ -74,8 +74,7 @@ pub fn run(opts: &FramesArgs) -> anyhow::Result<()> {
         Some(path) => {
             let f = std::fs::File::open(path)
                 .with_context(|| format!("cannot open {}", path.display()))?;
-            let labels =
-                parse_labels(BufReader::new(f)).with_context(|| format!("{}", path.display()))?;
+            let labels = parse_labels(f).with_context(|| format!("{}", path.display()))?;
             let sizes = SizeThresholds::from_widths(
                 labels
                     .labels()

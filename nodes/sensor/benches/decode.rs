@@ -15,7 +15,6 @@
 #[allow(dead_code)]
 mod common;
 
-use std::io::BufReader;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -55,7 +54,7 @@ fn write_aedat2(path: &Path, seconds: f64) -> u64 {
 fn read_aedat2(path: &Path) -> (u64, Duration) {
     let start = Instant::now();
     let file = std::fs::File::open(path).expect("open");
-    let mut reader = Aedat2Reader::new(BufReader::with_capacity(1 << 20, file)).expect("header");
+    let mut reader = Aedat2Reader::new(file).expect("header");
     let mut packet = Packet::default();
     let mut n = 0u64;
     let mut checksum = 0i64;

@@ -23,6 +23,7 @@ pub mod aedat2;
 pub mod aedat3;
 pub mod aedat4;
 pub mod dvnet;
+mod io;
 pub mod labels;
 pub mod live;
 pub mod recording;

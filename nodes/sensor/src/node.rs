@@ -1,7 +1,6 @@
 //! The sensor stage's entry point: a source, paced by its own sensor clock, publishing DVS event
 //! batches (and APS frames) into iceoryx2.
 
-use std::io::BufReader;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
@@ -357,7 +356,7 @@ fn run_replay(
         Some(path) => {
             let file = std::fs::File::open(path)
                 .map_err(|e| RuntimeError::Stage(format!("cannot open {}: {e}", path.display())))?;
-            let labels = parse_labels(BufReader::new(file))
+            let labels = parse_labels(file)
                 .map_err(|e| RuntimeError::Stage(format!("{}: {e}", path.display())))?;
             tracing::info!(path = %path.display(), labels = labels.len(), "ground truth");
             Some(labels)

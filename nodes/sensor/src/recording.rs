@@ -2,13 +2,14 @@
 //! the first line of the file, read packet by packet into the same [`Packet`].
 
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{Seek, SeekFrom};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use crate::aedat2::{Aedat2Error, Aedat2Reader, Packet};
 use crate::aedat3::{Aedat3Error, Aedat3Reader};
 use crate::aedat4::{Aedat4Error, Aedat4Reader, ParallelOptions, StreamKind};
+use crate::io::read_full;
 
 /// Events per packet asked of the AEDAT 2.0 reader (the other formats have packets of their own).
 const PACKET_EVENTS: usize = 8192;
@@ -65,9 +66,9 @@ pub enum RecordingError {
 
 // Boxed: the readers differ a lot in size, and a recording is opened once.
 enum Reader {
-    V2(Box<Aedat2Reader<BufReader<File>>>),
+    // Not wrapped: the readers buffer their input themselves, and a second buffer costs a copy.
+    V2(Box<Aedat2Reader<File>>),
     V3(Box<Aedat3Reader<File>>),
-    // Not wrapped: the reader buffers its input itself, and a second buffer costs a copy.
     V4(Box<Aedat4Reader<File>>),
 }
 
@@ -102,14 +103,14 @@ impl Recording {
             source,
         };
         let mut start = [0u8; 13];
-        let n = File::open(path)
-            .and_then(|mut f| f.read(&mut start))
+        let mut file = File::open(path).map_err(io)?;
+        let n = read_full(&mut file, &mut start)
+            .and_then(|n| file.seek(SeekFrom::Start(0)).map(|_| n))
             .map_err(io)?;
-        let file = File::open(path).map_err(io)?;
         let p = path.to_path_buf();
         let reader = match &start[..n] {
             s if s.starts_with(b"#!AER-DAT2.0") => Reader::V2(Box::new(
-                Aedat2Reader::new(BufReader::with_capacity(1 << 20, file))
+                Aedat2Reader::new(file)
                     .map_err(|source| RecordingError::Aedat2 { path: p, source })?,
             )),
             s if s.starts_with(b"#!AER-DAT3.1") => Reader::V3(Box::new(

@@ -1,11 +1,12 @@
 //! Replay of a recording as the sensor stage: parameters and their checks. The pacing is in
-//! [`crate::pacing`], the decoding in [`crate::aedat2`]; `node.rs` puts them together.
+//! [`crate::pacing`], the decoding in [`crate::recording`]; `node.rs` puts them together.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-/// Parameters of `source = "aedat"`: replay an AEDAT 2.0 recording (jAER, as PRED18 ships).
+/// Parameters of `source = "aedat"`: replay a recording, AEDAT 2.0 (jAER, as PRED18 ships),
+/// 3.1 or 4.0.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReplayParams {

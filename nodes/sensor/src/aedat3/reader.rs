@@ -6,7 +6,7 @@ use predator_messages::{ApsFrame, DvsEvent, APS_MAX_PIXELS};
 
 use crate::aedat2::{ImuSample, Packet, SpecialEvent};
 use crate::aedat4::decode::{new_frame, set_frame_info};
-use crate::aedat4::io::{read_full, read_up_to};
+use crate::io::{read_full, read_reusing};
 
 use super::error::Aedat3Error;
 use super::header::{parse_header, Aedat3Header};
@@ -370,7 +370,8 @@ impl<R: Read> Aedat3Reader<R> {
             });
         }
         let body = offset + PACKET_HEADER_BYTES as u64;
-        let got = read_up_to(&mut self.input, bytes, &mut self.buf).map_err(io(body))?;
+        let want = usize::try_from(bytes).unwrap_or(usize::MAX);
+        let got = read_reusing(&mut self.input, want, &mut self.buf).map_err(io(body))? as u64;
         if got < bytes {
             let header = PACKET_HEADER_BYTES as u64;
             return Err(truncated("packet", bytes + header, got + header));

@@ -460,7 +460,6 @@ fn decode_events(bytes: &[u8], width: u16, height: u16, out: &mut Packet, stats:
     let (w, h) = (width.min(0x8000), height.min(0x8000));
     let top = h.wrapping_sub(1);
     // Only growth is zeroed: what is left from the last packet is overwritten.
-    out.events.truncate(events.len());
     out.events.resize(events.len(), DvsEvent::default());
     let mut outside = false;
     for (target, event) in out.events.iter_mut().zip(events) {

@@ -6,7 +6,7 @@ use std::io::Read;
 
 use super::error::Aedat4Error;
 use super::fb::{self, IoHeader};
-use super::io::{read_full, read_up_to};
+use crate::io::{read_full, read_reusing};
 
 /// The magic line of an AEDAT 4.0 file.
 pub(crate) const MAGIC_LINE: &[u8] = b"#!AER-DAT4.0\r\n";
@@ -156,7 +156,9 @@ pub(crate) fn parse_io_header<R: Read>(
         });
     }
     let mut bytes = Vec::new();
-    let got = read_up_to(input, size, &mut bytes).map_err(io(offset))?;
+    // `size` is at most the limit, which is a u64 only for the config's sake.
+    let want = usize::try_from(size).unwrap_or(usize::MAX);
+    let got = read_reusing(input, want, &mut bytes).map_err(io(offset))? as u64;
     if got < size {
         return Err(truncated(offset, "IOHeader", size, got as usize));
     }

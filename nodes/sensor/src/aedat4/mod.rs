@@ -107,7 +107,6 @@ pub(crate) mod decode;
 mod error;
 mod fb;
 mod header;
-pub(crate) mod io;
 mod parallel;
 mod reader;
 

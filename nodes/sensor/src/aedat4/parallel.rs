@@ -11,11 +11,12 @@
 //! core's cache.
 
 use std::fs::File;
-use std::io::{self, Cursor, ErrorKind};
+use std::io::{self, Cursor, Read};
 use std::ops::ControlFlow;
 use std::sync::mpsc;
 
 use crate::aedat2::Packet;
+use crate::io::read_full;
 
 use super::decode::{decode, Aedat4Stats, PacketInfo, RawPacket, Scratch};
 use super::error::Aedat4Error;
@@ -62,18 +63,23 @@ impl<T: AsRef<[u8]> + Sync> ReadAt for Cursor<T> {
     }
 }
 
+/// `input` read from `offset` on, as a stream.
+struct At<'a, R: ?Sized> {
+    input: &'a R,
+    offset: u64,
+}
+
+impl<R: ReadAt + ?Sized> Read for At<'_, R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let n = self.input.read_at(buf, self.offset)?;
+        self.offset += n as u64;
+        Ok(n)
+    }
+}
+
 /// Reads from `offset` until `buf` is full or the input ends; how many bytes were read.
 fn read_full_at<R: ReadAt + ?Sized>(input: &R, buf: &mut [u8], offset: u64) -> io::Result<usize> {
-    let mut filled = 0;
-    while filled < buf.len() {
-        match input.read_at(&mut buf[filled..], offset + filled as u64) {
-            Ok(0) => break,
-            Ok(n) => filled = (filled + n).min(buf.len()),
-            Err(e) if e.kind() == ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(filled)
+    read_full(&mut At { input, offset }, buf)
 }
 
 /// How [`Aedat4Reader::for_each_parallel`] spreads the work.
@@ -119,7 +125,6 @@ fn read_content<R: ReadAt + ?Sized>(input: &R, raw: &mut RawPacket) -> Result<()
     } = raw.info;
     let size = size as usize;
     // Only growth is zeroed; the rest is overwritten.
-    raw.bytes.truncate(size);
     raw.bytes.resize(size, 0);
     let got =
         read_full_at(input, &mut raw.bytes, offset + 8).map_err(|source| Aedat4Error::Io {

@@ -7,7 +7,7 @@ use crate::aedat2::Packet;
 use super::decode::{decode, Aedat4Stats, PacketInfo, RawPacket, Scratch};
 use super::error::Aedat4Error;
 use super::header::{parse_header, Aedat4Header};
-use super::io::{read_full, read_reusing};
+use crate::io::{read_full, read_reusing};
 
 /// Default of [`Aedat4Options::max_packet_bytes`]: 64 MiB.
 pub const DEFAULT_MAX_PACKET_BYTES: usize = 64 * 1024 * 1024;

@@ -275,7 +275,8 @@ impl DvNetClient {
                     stream_id: i32::from_le_bytes([s0, s1, s2, s3]),
                     size,
                 };
-                raw.bytes.clear();
+                // `raw.bytes` keeps its length: only growth is zeroed, and it grows as bytes
+                // arrive, so a size the server does not back allocates little.
                 *body = Some(size);
                 *body_filled = 0;
                 size
@@ -324,6 +325,7 @@ impl DvNetClient {
         DvNetError::OversizedPacket {
             addr: self.addr,
             packet: self.stats.packets,
+            offset: self.stats.bytes_read - 8,
             stream_id: i32::from_le_bytes([s0, s1, s2, s3]),
             size: i32::from_le_bytes([z0, z1, z2, z3]),
             limit: self.options.max_packet_bytes,

@@ -87,14 +87,16 @@ pub enum DvNetError {
     /// A packet header whose size is negative or above the limit: the stream cannot be framed
     /// further.
     #[error(
-        "packet {packet} (stream {stream_id}) from the DV stream at {addr} claims {size} bytes, \
-         outside 0..={limit}"
+        "packet {packet} (stream {stream_id}, byte {offset}) from the DV stream at {addr} claims \
+         {size} bytes, outside 0..={limit}"
     )]
     OversizedPacket {
         /// The server.
         addr: SocketAddr,
         /// Its number on the connection, counting from 0.
         packet: u64,
+        /// Byte offset of its header on the connection (the IOHeader's size field is at 0).
+        offset: u64,
         /// Its stream id.
         stream_id: i32,
         /// Its size field.

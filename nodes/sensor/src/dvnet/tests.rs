@@ -340,8 +340,9 @@ fn a_bad_packet_is_skipped_and_an_oversized_one_ends_the_connection() {
             DvNetError::OversizedPacket {
                 size: 101,
                 limit: 100,
+                offset,
                 ..
-            }
+            } if *offset == header(Compression::None, 64, 32).len() as u64
         ),
         "{error:?}"
     );

@@ -17,18 +17,11 @@ pub(crate) fn read_full<R: Read + ?Sized>(input: &mut R, buf: &mut [u8]) -> io::
     Ok(filled)
 }
 
-/// Replaces the contents of `out` with the next `n` bytes of `input` (fewer if it ends first);
-/// returns how many there were. `out` grows with what arrives, so a large `n` that the input
-/// does not back allocates nothing up front.
-pub(crate) fn read_up_to<R: Read>(input: &mut R, n: u64, out: &mut Vec<u8>) -> io::Result<u64> {
-    out.clear();
-    input.take(n).read_to_end(out).map(|got| got as u64)
-}
-
 /// Bytes [`read_reusing`] reads before it trusts a claimed size further than memory it holds.
 const GROW: usize = 64 * 1024;
 
-/// [`read_up_to`] straight into `out`'s memory, kept from call to call: only bytes beyond its
+/// Replaces the contents of `out` with the next `n` bytes of `input` (fewer if it ends first);
+/// returns how many there were. `out`'s memory is kept from call to call: only bytes beyond its
 /// earlier length are zeroed first, and beyond its capacity it grows (doubling) only as the
 /// input delivers, so a large `n` that the input does not back allocates little.
 pub(crate) fn read_reusing<R: Read>(
@@ -66,7 +59,7 @@ mod tests {
         assert_eq!(read_full(&mut input, &mut buf).unwrap(), 8);
         assert_eq!(buf, [0, 1, 2, 3, 4, 5, 6, 7]);
         let mut out = vec![99];
-        assert_eq!(read_up_to(&mut input, 100, &mut out).unwrap(), 12);
+        assert_eq!(read_reusing(&mut input, 100, &mut out).unwrap(), 12);
         assert_eq!(out, (8..20).collect::<Vec<u8>>());
         assert_eq!(read_full(&mut input, &mut buf).unwrap(), 0);
     }
