@@ -232,7 +232,7 @@ fn main() {
     let json = args.iter().any(|a| a == "--json");
     let samples = if quick { 200 } else { 2000 };
     let stops = if quick { 3 } else { 20 };
-    // A domain no test or other bench run is likely to use at the same time.
+    // 200..=229: apart from the tests' domains (100..=199).
     let domain = 200 + (std::process::id() % 30) as u16;
     predator_runtime::logging::init("bench");
 

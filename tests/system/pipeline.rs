@@ -1,5 +1,9 @@
 //! Data flows through the stages and the probe sees it.
 
+use std::path::Path;
+
+use serde_json::Value;
+
 use crate::harness::*;
 
 #[test]
@@ -105,4 +109,37 @@ fn probe_show_draws_cnn_inputs_in_the_terminal() {
     assert_eq!(rows.len(), 18, "{text}");
     assert!(rows.iter().all(|r| r.matches('▀').count() == 36), "{text}");
     assert!(text.contains("\x1b[38;2;"), "24-bit grey levels");
+}
+
+/// The README's default: `launch config/sim.toml --duration N`, as shipped (its DDS on
+/// loopback in its own domain), runs every stage it lists and stops cleanly with a report.
+#[test]
+fn the_shipped_default_config_runs_and_reports() {
+    let s = Scratch::new("default");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/sim.toml");
+    let out = run_ok(&[
+        "launch",
+        config.to_str().unwrap(),
+        "--duration",
+        "5",
+        "--json",
+        "--name",
+        &s.name,
+    ]);
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let nodes = report["nodes"].as_array().unwrap();
+    let names: Vec<&str> = nodes.iter().map(|n| n["node"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["sensor", "accumulator", "extractor", "controller"],
+        "{report}"
+    );
+    for node in nodes {
+        assert_eq!(node["state"], "running", "{node}");
+        assert_eq!(node["restarts"], 0, "{node}");
+    }
+    // The sensor published, and the controller reported its state (holding zero velocity
+    // without an inferencer).
+    assert!(nodes[0]["samples_out"].as_u64().unwrap() > 0, "{report}");
+    assert!(nodes[3]["samples_out"].as_u64().unwrap() > 0, "{report}");
 }

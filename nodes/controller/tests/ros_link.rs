@@ -6,9 +6,11 @@ use std::time::{Duration, Instant};
 use predator_controller::ros::msg::{LaserScan, Odometry, Quaternion};
 use predator_controller::ros::{ControllerLink, RobotLink, Ros2Params};
 
-/// A domain of its own for this test process, so parallel test runs do not meet.
+/// A domain of its own for this test process (and the next one for the second test), so
+/// parallel test runs do not meet: 100..=119, apart from the system tests' 120..=199 and the
+/// chase bench's 200..=229.
 fn private_domain() -> u16 {
-    100 + (std::process::id() % 120) as u16
+    100 + (std::process::id() % 10) as u16 * 2
 }
 
 fn wait_for<T>(what: &str, mut f: impl FnMut() -> Option<T>) -> T {
