@@ -295,6 +295,9 @@ pub const SIZE_NONE: u8 = 255;
 
 /// Flag in [`PreyPosition::flags`]: the distance fields are valid (N was not the largest output).
 pub const POSITION_HAS_DISTANCE: u32 = 1;
+/// Largest [`PreyPosition::bearing_deg`] either way, in degrees: half the horizontal field of
+/// view of the DAVIS240 with its usual lens (81 degrees).
+pub const BEARING_MAX_DEG: f64 = 40.5;
 
 /// Where the prey is, as the position extractor computed it from one CNN output.
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
@@ -309,7 +312,8 @@ pub struct PreyPosition {
     pub angle_raw_deg: f32,
     /// Low-pass filtered angle in degrees.
     pub angle_deg: f32,
-    /// Filtered bearing in degrees within the field of view, `-40.5..=40.5`, positive to the right.
+    /// Filtered bearing in degrees within the field of view,
+    /// `-`[`BEARING_MAX_DEG`]`..=`[`BEARING_MAX_DEG`], positive to the right.
     pub bearing_deg: f32,
     /// Raw analog distance in metres.
     pub distance_raw_m: f32,

@@ -40,8 +40,9 @@ pub const ROBOT_MAX_LINEAR_MPS: f64 = 2.0;
 pub const ROBOT_MAX_ANGULAR_RADPS: f64 = PI;
 
 /// Half the camera's horizontal field of view in degrees: the extractor's bearing lies in
-/// `-40.5..=40.5`, and PRED18's analog steering turns at full approach speed at its edge.
-pub const HALF_FOV_DEG: f64 = 40.5;
+/// `-HALF_FOV_DEG..=HALF_FOV_DEG`, and PRED18's analog steering turns at full approach speed at
+/// its edge.
+pub const HALF_FOV_DEG: f64 = predator_messages::BEARING_MAX_DEG;
 
 /// Largest time parameter in seconds (one hour).
 pub const MAX_TIME_S: f64 = 3600.0;

@@ -11,9 +11,9 @@
 
 use predator_messages::CNN_OUTPUTS;
 
-/// Half the horizontal field of view of the DAVIS240 with its usual lens (81 degrees), in
-/// degrees: the bearing at `alpha` = 0 or 180.
-pub const HALF_FOV_DEG: f64 = 40.5;
+/// Half the horizontal field of view, in degrees: the bearing at `alpha` = 0 or 180, as the
+/// position message defines it.
+pub const HALF_FOV_DEG: f64 = predator_messages::BEARING_MAX_DEG;
 
 /// The angle of straight ahead, in degrees.
 pub const STRAIGHT_AHEAD_DEG: f64 = 90.0;
