@@ -85,7 +85,12 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
                 })?;
             }
             let now = clock::now_host_ns();
+            let read_errors = link.read_errors();
             let cmd = decide(&mut controller, &mut world, &link, now);
+            // Malformed scans or odometry count as the stage's rejected input.
+            for _ in read_errors..link.read_errors() {
+                node.counters().rejected();
+            }
             let changed = world
                 .sent
                 .is_none_or(|(v, w, _)| v != cmd.linear_mps || w != cmd.angular_radps);

@@ -554,9 +554,14 @@ const TWIST: (&str, &str) = ("geometry_msgs", "Twist");
 const LASER_SCAN: (&str, &str) = ("sensor_msgs", "LaserScan");
 const ODOMETRY: (&str, &str) = ("nav_msgs", "Odometry");
 
-/// Drains a subscription and keeps the newest message; read errors (a malformed sample from a
-/// peer) are counted and skipped.
-fn newest<M: Message + 'static>(sub: &Subscription<M>, errors: &Cell<u64>) -> Option<M> {
+/// Drains the subscription of `topic` and keeps the newest message; read errors (a malformed
+/// sample from a peer) are counted and skipped, and logged on the 1st, 1000th, 2000th, ... so
+/// that a broken peer cannot flood the log.
+fn newest<M: Message + 'static>(
+    sub: &Subscription<M>,
+    topic: &str,
+    errors: &Cell<u64>,
+) -> Option<M> {
     let mut last = None;
     // Bounded: a flood of samples cannot keep the caller here.
     for _ in 0..256 {
@@ -564,8 +569,11 @@ fn newest<M: Message + 'static>(sub: &Subscription<M>, errors: &Cell<u64>) -> Op
             Ok(Some((m, _info))) => last = Some(m),
             Ok(None) => break,
             Err(e) => {
-                errors.set(errors.get() + 1);
-                tracing::warn!(error = ?e, "malformed ROS 2 sample skipped");
+                let count = errors.get() + 1;
+                errors.set(count);
+                if count == 1 || count.is_multiple_of(1000) {
+                    tracing::warn!(topic, count, error = ?e, "malformed ROS 2 sample skipped");
+                }
             }
         }
     }
@@ -578,6 +586,8 @@ pub struct ControllerLink {
     scan: Subscription<LaserScan>,
     odom: Subscription<Odometry>,
     cmd_vel_name: String,
+    scan_name: String,
+    odom_name: String,
     read_errors: Cell<u64>,
     // Last: the node outlives its publisher and subscriptions.
     _node: SpinningNode,
@@ -592,16 +602,10 @@ impl ControllerLink {
         let mut node = SpinningNode::new(&ctx, params.node_name()?)?;
         let cmd_topic = topic_name("cmd_vel_topic", &params.namespace, &params.cmd_vel_topic)?;
         let cmd_vel = node.publisher(&cmd_topic, TWIST, &cmd_vel_qos())?;
-        let scan = node.subscription(
-            &topic_name("scan_topic", &params.namespace, &params.scan_topic)?,
-            LASER_SCAN,
-            &sensor_qos(),
-        )?;
-        let odom = node.subscription(
-            &topic_name("odom_topic", &params.namespace, &params.odom_topic)?,
-            ODOMETRY,
-            &sensor_qos(),
-        )?;
+        let scan_topic = topic_name("scan_topic", &params.namespace, &params.scan_topic)?;
+        let scan = node.subscription(&scan_topic, LASER_SCAN, &sensor_qos())?;
+        let odom_topic = topic_name("odom_topic", &params.namespace, &params.odom_topic)?;
+        let odom = node.subscription(&odom_topic, ODOMETRY, &sensor_qos())?;
         tracing::info!(
             domain,
             loopback_only = params.loopback_only,
@@ -613,6 +617,8 @@ impl ControllerLink {
             scan,
             odom,
             cmd_vel_name: cmd_topic.to_string(),
+            scan_name: scan_topic.to_string(),
+            odom_name: odom_topic.to_string(),
             read_errors: Cell::new(0),
             _node: node,
         })
@@ -638,12 +644,12 @@ impl ControllerLink {
 
     /// The newest scan that arrived since the last call.
     pub fn take_scan(&self) -> Option<LaserScan> {
-        newest(&self.scan, &self.read_errors)
+        newest(&self.scan, &self.scan_name, &self.read_errors)
     }
 
     /// The newest odometry that arrived since the last call.
     pub fn take_odom(&self) -> Option<Odometry> {
-        newest(&self.odom, &self.read_errors)
+        newest(&self.odom, &self.odom_name, &self.read_errors)
     }
 
     /// Samples that could not be read (malformed) so far.
@@ -661,6 +667,8 @@ pub struct RobotLink {
     // Wakes `wait_cmd_vel` when a Twist arrives (no polling loop).
     poll: mio1::Poll,
     events: mio1::Events,
+    scan_name: String,
+    odom_name: String,
     read_errors: u64,
     _node: SpinningNode,
 }
@@ -677,16 +685,10 @@ impl RobotLink {
         })?;
         let mut node = SpinningNode::new(&ctx, name)?;
         // The robot's drivers publish sensors best effort, as rclcpp's SensorDataQoS.
-        let scan = node.publisher(
-            &topic_name("scan_topic", &params.namespace, &params.scan_topic)?,
-            LASER_SCAN,
-            &sensor_qos(),
-        )?;
-        let odom = node.publisher(
-            &topic_name("odom_topic", &params.namespace, &params.odom_topic)?,
-            ODOMETRY,
-            &sensor_qos(),
-        )?;
+        let scan_topic = topic_name("scan_topic", &params.namespace, &params.scan_topic)?;
+        let scan = node.publisher(&scan_topic, LASER_SCAN, &sensor_qos())?;
+        let odom_topic = topic_name("odom_topic", &params.namespace, &params.odom_topic)?;
+        let odom = node.publisher(&odom_topic, ODOMETRY, &sensor_qos())?;
         let mut cmd_vel = node.subscription(
             &topic_name("cmd_vel_topic", &params.namespace, &params.cmd_vel_topic)?,
             TWIST,
@@ -706,6 +708,8 @@ impl RobotLink {
             cmd_vel,
             poll,
             events: mio1::Events::with_capacity(4),
+            scan_name: scan_topic.to_string(),
+            odom_name: odom_topic.to_string(),
             read_errors: 0,
             _node: node,
         })
@@ -714,7 +718,7 @@ impl RobotLink {
     /// Publishes a scan.
     pub fn send_scan(&self, scan: LaserScan) -> Result<(), RosError> {
         self.scan.publish(scan).map_err(|e| RosError::Publish {
-            topic: "scan".into(),
+            topic: self.scan_name.clone(),
             message: e.to_string(),
         })
     }
@@ -722,7 +726,7 @@ impl RobotLink {
     /// Publishes odometry.
     pub fn send_odom(&self, odom: Odometry) -> Result<(), RosError> {
         self.odom.publish(odom).map_err(|e| RosError::Publish {
-            topic: "odom".into(),
+            topic: self.odom_name.clone(),
             message: e.to_string(),
         })
     }
