@@ -50,28 +50,9 @@ fn check<P: DeserializeOwned + Serialize>(
 
 fn check_sensor(de: toml::de::Deserializer<'_>, base: &Path) -> Result<String, ParamsError> {
     check::<predator_sensor::SensorParams>(de, |p| {
-        p.resolve(base).map_err(|e| {
-            let parameter = match &e {
-                predator_sensor::SensorError::Synthetic(s) => synthetic_param(s),
-                predator_sensor::SensorError::Replay(r) => r.parameter(),
-                predator_sensor::SensorError::DvTcp(d) => d.parameter(),
-                #[allow(unreachable_patterns)] // SensorError is #[non_exhaustive]
-                _ => "source",
-            };
-            (parameter.to_string(), e.to_string())
-        })
+        p.resolve(base)
+            .map_err(|e| (e.parameter().to_string(), e.to_string()))
     })
-}
-
-fn synthetic_param(e: &predator_sensor::SyntheticError) -> &'static str {
-    use predator_sensor::SyntheticError as E;
-    match e {
-        E::NotFinite { param, .. } | E::NotPositive { param, .. } | E::OutOfRange { param, .. } => {
-            param
-        }
-        #[allow(unreachable_patterns)] // #[non_exhaustive]
-        _ => "source",
-    }
 }
 
 fn check_accumulator(de: toml::de::Deserializer<'_>, _base: &Path) -> Result<String, ParamsError> {

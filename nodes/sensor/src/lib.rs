@@ -26,6 +26,7 @@ pub mod dvnet;
 mod io;
 pub mod labels;
 pub mod live;
+pub mod range;
 pub mod recording;
 pub mod replay;
 pub mod synthetic;
@@ -94,6 +95,17 @@ pub enum SensorError {
     /// The live source's parameters are out of range.
     #[error(transparent)]
     DvTcp(#[from] DvTcpError),
+}
+
+impl SensorError {
+    /// The parameter at fault, as spelled in a config.
+    pub fn parameter(&self) -> &'static str {
+        match self {
+            Self::Synthetic(e) => e.parameter(),
+            Self::Replay(e) => e.parameter(),
+            Self::DvTcp(e) => e.parameter(),
+        }
+    }
 }
 pub mod node;
 pub mod pacing;

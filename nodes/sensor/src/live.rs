@@ -5,6 +5,8 @@ use std::net::SocketAddr;
 
 use serde::{Deserialize, Serialize};
 
+use crate::range::OutOfRange;
+
 /// Parameters of the live DV network source.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -54,24 +56,15 @@ pub enum DvTcpError {
         value: String,
     },
     /// A number out of its range.
-    #[error("dv_tcp: `{param}` = {value} is outside {min}..={max}")]
-    OutOfRange {
-        /// The parameter.
-        param: &'static str,
-        /// Its value.
-        value: f64,
-        /// Smallest accepted.
-        min: f64,
-        /// Largest accepted.
-        max: f64,
-    },
+    #[error("dv_tcp: {0}")]
+    OutOfRange(#[from] OutOfRange),
 }
 
 impl DvTcpError {
     /// The parameter at fault, as spelled in a config.
     pub fn parameter(&self) -> &'static str {
         match self {
-            Self::Address { param, .. } | Self::OutOfRange { param, .. } => param,
+            Self::Address { param, .. } | Self::OutOfRange(OutOfRange { param, .. }) => param,
         }
     }
 }
@@ -81,19 +74,6 @@ fn address(param: &'static str, value: &str) -> Result<SocketAddr, DvTcpError> {
         param,
         value: value.to_string(),
     })
-}
-
-fn range(param: &'static str, value: f64, min: f64, max: f64) -> Result<(), DvTcpError> {
-    if (min..=max).contains(&value) {
-        Ok(())
-    } else {
-        Err(DvTcpError::OutOfRange {
-            param,
-            value,
-            min,
-            max,
-        })
-    }
 }
 
 impl DvTcpParams {
@@ -111,31 +91,36 @@ impl DvTcpParams {
     /// Checks every parameter.
     pub fn validate(&self) -> Result<(), DvTcpError> {
         self.addresses()?;
-        range(
+        OutOfRange::check(
             "connect_timeout_ms",
             self.connect_timeout_ms as f64,
             1.0,
             10_000.0,
         )?;
-        range(
+        OutOfRange::check(
             "reconnect_initial_ms",
             self.reconnect_initial_ms as f64,
             1.0,
             60_000.0,
         )?;
-        range(
+        OutOfRange::check(
             "reconnect_max_ms",
             self.reconnect_max_ms as f64,
             self.reconnect_initial_ms as f64,
             600_000.0,
         )?;
-        range(
+        OutOfRange::check(
             "max_events_per_batch",
             self.max_events_per_batch as f64,
             1.0,
             predator_messages::MAX_EVENTS_PER_BATCH as f64,
         )?;
-        range("max_batch_span_ms", self.max_batch_span_ms, 0.001, 1000.0)
+        Ok(OutOfRange::check(
+            "max_batch_span_ms",
+            self.max_batch_span_ms,
+            0.001,
+            1000.0,
+        )?)
     }
 }
 

@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::range::OutOfRange;
+
 /// Parameters of `source = "aedat"`: replay a recording, AEDAT 2.0 (jAER, as PRED18 ships),
 /// 3.1 or 4.0.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -90,17 +92,8 @@ pub enum ReplayError {
         path: PathBuf,
     },
     /// A number out of its range.
-    #[error("replay: `{param}` = {value} is outside {min}..={max}")]
-    OutOfRange {
-        /// The parameter.
-        param: &'static str,
-        /// Its value.
-        value: f64,
-        /// Smallest accepted.
-        min: f64,
-        /// Largest accepted.
-        max: f64,
-    },
+    #[error("replay: {0}")]
+    OutOfRange(#[from] OutOfRange),
 }
 
 impl ReplayError {
@@ -109,21 +102,8 @@ impl ReplayError {
         match self {
             Self::NoPath | Self::Missing { .. } => "path",
             Self::MissingLabels { .. } => "labels",
-            Self::OutOfRange { param, .. } => param,
+            Self::OutOfRange(OutOfRange { param, .. }) => param,
         }
-    }
-}
-
-fn range(param: &'static str, value: f64, min: f64, max: f64) -> Result<(), ReplayError> {
-    if (min..=max).contains(&value) {
-        Ok(())
-    } else {
-        Err(ReplayError::OutOfRange {
-            param,
-            value,
-            min,
-            max,
-        })
     }
 }
 
@@ -134,23 +114,23 @@ impl ReplayParams {
         if self.path.as_os_str().is_empty() {
             return Err(ReplayError::NoPath);
         }
-        range("speed", self.speed, 0.001, 1000.0)?;
-        range(
+        OutOfRange::check("speed", self.speed, 0.001, 1000.0)?;
+        OutOfRange::check(
             "max_in_flight_batches",
             self.max_in_flight_batches as f64,
             1.0,
             16.0,
         )?;
-        range("start_offset_s", self.start_offset_s, 0.0, 1e9)?;
-        range(
+        OutOfRange::check("start_offset_s", self.start_offset_s, 0.0, 1e9)?;
+        OutOfRange::check(
             "max_events_per_batch",
             self.max_events_per_batch as f64,
             1.0,
             predator_messages::MAX_EVENTS_PER_BATCH as f64,
         )?;
-        range("max_batch_span_ms", self.max_batch_span_ms, 0.001, 1000.0)?;
-        range("wait_for_readers", self.wait_for_readers as f64, 0.0, 8.0)?;
-        range("wait_timeout_s", self.wait_timeout_s, 0.0, 3600.0)?;
+        OutOfRange::check("max_batch_span_ms", self.max_batch_span_ms, 0.001, 1000.0)?;
+        OutOfRange::check("wait_for_readers", self.wait_for_readers as f64, 0.0, 8.0)?;
+        OutOfRange::check("wait_timeout_s", self.wait_timeout_s, 0.0, 3600.0)?;
         let path = base.join(&self.path);
         if !path.is_file() {
             return Err(ReplayError::Missing { path });

@@ -47,6 +47,8 @@
 use predator_messages::{DvsEvent, BATCH_END_OF_STREAM};
 use serde::{Deserialize, Serialize};
 
+use crate::range::OutOfRange;
+
 /// Largest mean event rate [`SyntheticParams::event_rate_hz`] accepts, in events/s.
 pub const MAX_EVENT_RATE_HZ: f64 = 50.0e6;
 /// Shortest batch period accepted, in ms.
@@ -132,18 +134,20 @@ pub enum SyntheticError {
         /// Its value.
         value: f64,
     },
-    /// The value is outside the inclusive range `min..=max`.
-    #[error("synthetic sensor: `{param}` = {value} is outside {min}..={max}")]
-    OutOfRange {
-        /// The parameter.
-        param: &'static str,
-        /// Its value.
-        value: f64,
-        /// The smallest accepted value.
-        min: f64,
-        /// The largest accepted value.
-        max: f64,
-    },
+    /// The value is outside its range.
+    #[error("synthetic sensor: {0}")]
+    OutOfRange(#[from] OutOfRange),
+}
+
+impl SyntheticError {
+    /// The parameter at fault, as spelled in a config.
+    pub fn parameter(&self) -> &'static str {
+        match self {
+            Self::NotFinite { param, .. }
+            | Self::NotPositive { param, .. }
+            | Self::OutOfRange(OutOfRange { param, .. }) => param,
+        }
+    }
 }
 
 fn check_finite(param: &'static str, value: f64) -> Result<(), SyntheticError> {
@@ -156,16 +160,7 @@ fn check_finite(param: &'static str, value: f64) -> Result<(), SyntheticError> {
 
 fn check_range(param: &'static str, value: f64, min: f64, max: f64) -> Result<(), SyntheticError> {
     check_finite(param, value)?;
-    if (min..=max).contains(&value) {
-        Ok(())
-    } else {
-        Err(SyntheticError::OutOfRange {
-            param,
-            value,
-            min,
-            max,
-        })
-    }
+    Ok(OutOfRange::check(param, value, min, max)?)
 }
 
 impl SyntheticParams {
@@ -1121,11 +1116,6 @@ mod tests {
             );
             e
         };
-        let param_of = |e: &SyntheticError| match e {
-            SyntheticError::NotFinite { param, .. }
-            | SyntheticError::NotPositive { param, .. }
-            | SyntheticError::OutOfRange { param, .. } => *param,
-        };
         let cases: Vec<(SyntheticParams, &str)> = vec![
             (
                 SyntheticParams {
@@ -1256,7 +1246,7 @@ mod tests {
         ];
         for (p, name) in cases {
             let e = bad(p);
-            assert_eq!(param_of(&e), name, "{e}");
+            assert_eq!(e.parameter(), name, "{e}");
             assert!(e.to_string().contains(name), "{e}");
         }
         assert!(matches!(
@@ -1278,12 +1268,12 @@ mod tests {
                 batch_period_ms: 0.04,
                 ..params()
             }),
-            SyntheticError::OutOfRange {
+            SyntheticError::OutOfRange(OutOfRange {
                 param: "batch_period_ms",
                 value: 0.04,
                 min: MIN_BATCH_PERIOD_MS,
                 max: MAX_BATCH_PERIOD_MS
-            }
+            })
         );
         // The edges of the ranges are accepted.
         for p in [
@@ -1407,10 +1397,12 @@ mod tests {
             toml::from_str("source = \"synthetic\"\nnoise_fraction = 2.0\n").unwrap();
         assert!(matches!(
             bad.resolve(std::path::Path::new(".")),
-            Err(crate::SensorError::Synthetic(SyntheticError::OutOfRange {
-                param: "noise_fraction",
-                ..
-            }))
+            Err(crate::SensorError::Synthetic(SyntheticError::OutOfRange(
+                OutOfRange {
+                    param: "noise_fraction",
+                    ..
+                }
+            )))
         ));
     }
 }
