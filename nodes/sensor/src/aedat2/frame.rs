@@ -37,11 +37,6 @@ pub(crate) struct FrameAssembler {
     spare: Option<Box<ApsFrame>>,
 }
 
-/// A zeroed frame on the heap.
-fn new_frame() -> Box<ApsFrame> {
-    Box::default()
-}
-
 impl FrameAssembler {
     /// An assembler for a sensor of at most [`APS_MAX_PIXELS`] pixels.
     pub(crate) fn new(width: u16, height: u16, shutter: ShutterMode) -> Self {
@@ -90,7 +85,7 @@ impl FrameAssembler {
             if self.abandon() {
                 outcome = ApsOutcome::DroppedIncomplete;
             }
-            let mut frame = self.spare.take().unwrap_or_else(new_frame);
+            let mut frame = self.spare.take().unwrap_or_default();
             frame.stamp = Stamp::default();
             frame.frame_start_t_us = t;
             frame.width = self.width;

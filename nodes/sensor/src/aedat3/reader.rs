@@ -5,7 +5,7 @@ use std::io::{BufReader, Read};
 use predator_messages::{ApsFrame, DvsEvent, APS_MAX_PIXELS};
 
 use crate::aedat2::{ImuSample, Packet, SpecialEvent};
-use crate::aedat4::decode::{new_frame, set_frame_info};
+use crate::aedat4::decode::{fill_rows_from_top, set_frame_info};
 use crate::io::{read_full, read_reusing};
 
 use super::error::Aedat3Error;
@@ -429,21 +429,11 @@ fn decode_frame(
             event.len()
         ));
     };
-    let mut frame = spare.pop().unwrap_or_else(new_frame);
-    frame.pixels[w * h..].fill(0);
-    // cAER rows run from the top; jAER's row 0 is the bottom one. Samples are 10-bit ADC
-    // values shifted left by 6.
-    for (row, caer_row) in pixels.chunks_exact(w * pixel_bytes).enumerate() {
-        let target = &mut frame.pixels[(h - 1 - row) * w..(h - row) * w];
-        for (pixel, px) in target.iter_mut().zip(caer_row.chunks_exact(pixel_bytes)) {
-            let sample = |c: usize| u32::from(u16::from_le_bytes([px[2 * c], px[2 * c + 1]]) >> 6);
-            *pixel = if channels == 1 {
-                sample(0) as u16
-            } else {
-                ((sample(0) + sample(1) + sample(2)) / 3) as u16
-            };
-        }
-    }
+    let mut frame = spare.pop().unwrap_or_default();
+    // Samples are 10-bit ADC values shifted left by 6.
+    fill_rows_from_top(&mut frame, pixels, w, (pixel_bytes, 2), |px| {
+        u16::from_le_bytes([px[0], px[1]]) >> 6
+    });
     set_frame_info(&mut frame, (width, height), [sof, eof, soe, eoe]);
     out.frames.push(frame);
     stats.frames += 1;

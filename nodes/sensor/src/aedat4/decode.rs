@@ -487,9 +487,33 @@ fn decode_events(bytes: &[u8], width: u16, height: u16, out: &mut Packet, stats:
     stats.dvs_events += out.events.len() as u64;
 }
 
-/// A zeroed frame on the heap.
-pub(crate) fn new_frame() -> Box<ApsFrame> {
-    Box::default()
+/// Fills the first `w * h` pixels of `frame` from `pixels`: `h` rows of `w` pixels of
+/// `pixel_bytes` bytes each, from the top (DV's and cAER's order), into jAER's rows from the
+/// bottom. A pixel of one sample of `sample_bytes` is `sample(its bytes)`; one of 3 or 4 (RGB,
+/// RGBA) is the mean of its first three samples.
+pub(crate) fn fill_rows_from_top(
+    frame: &mut ApsFrame,
+    pixels: &[u8],
+    w: usize,
+    (pixel_bytes, sample_bytes): (usize, usize),
+    sample: impl Fn(&[u8]) -> u16,
+) {
+    let h = pixels.len() / (w * pixel_bytes);
+    for (row, source) in pixels.chunks_exact(w * pixel_bytes).enumerate() {
+        let target = &mut frame.pixels[(h - 1 - row) * w..(h - row) * w];
+        for (pixel, px) in target.iter_mut().zip(source.chunks_exact(pixel_bytes)) {
+            *pixel = if pixel_bytes == sample_bytes {
+                sample(px)
+            } else {
+                let sum: u32 = px
+                    .chunks_exact(sample_bytes)
+                    .take(3)
+                    .map(|c| u32::from(sample(c)))
+                    .sum();
+                (sum / 3) as u16
+            };
+        }
+    }
 }
 
 /// Sets everything of `frame` but its pixels: its size, its times (`[start of frame, end of
@@ -552,30 +576,18 @@ fn decode_frame(
         stats.skipped.frames_too_large += 1;
         return Ok(());
     }
-    let mut aps = spare.pop().unwrap_or_else(new_frame);
-    let sample = |px: &[u8]| -> u16 {
-        match depth_bytes {
+    let mut aps = spare.pop().unwrap_or_default();
+    // 8-bit samples up to 10 bits; 16-bit ones are 10-bit values shifted left by 6.
+    fill_rows_from_top(
+        &mut aps,
+        pixels,
+        w,
+        (pixel_bytes, depth_bytes),
+        |px| match depth_bytes {
             1 => u16::from(px[0]) << 2,
             _ => u16::from_le_bytes([px[0], px[1]]) >> 6,
-        }
-    };
-    // DV rows run from the top; jAER's row 0 is the bottom one.
-    for (row, dv_row) in pixels.chunks_exact(w * pixel_bytes).enumerate() {
-        let target = &mut aps.pixels[(h - 1 - row) * w..(h - row) * w];
-        for (pixel, px) in target.iter_mut().zip(dv_row.chunks_exact(pixel_bytes)) {
-            *pixel = if channels == 1 {
-                sample(px)
-            } else {
-                let sum: u32 = px
-                    .chunks_exact(depth_bytes)
-                    .take(3)
-                    .map(|c| u32::from(sample(c)))
-                    .sum();
-                (sum / 3) as u16
-            };
-        }
-    }
-    aps.pixels[w * h..].fill(0);
+        },
+    );
     let (soe, eoe) = (frame.start_of_exposure(), frame.end_of_exposure());
     let (sof, eof) = (frame.start_of_frame(), frame.end_of_frame());
     let (soe, eoe) = if soe == 0 && eoe == 0 {
