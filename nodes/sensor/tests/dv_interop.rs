@@ -5,6 +5,10 @@
 //! DV's conventions (origin top-left); this test converts those to jAER's itself and compares.
 
 mod common;
+// The decoders' mutation helpers (the crate keeps them private to its tests).
+#[path = "../src/test_support.rs"]
+#[allow(dead_code)]
+mod test_support;
 
 use std::ops::ControlFlow;
 
@@ -167,23 +171,10 @@ fn reads_what_dv_processing_writes() {
 /// Reads 200 mutants of `bytes` (bytes changed, bits flipped, cut short) to their end: errors
 /// are fine, panics are not.
 fn survive_mutations(bytes: &[u8], seed: u64) {
-    let mut state = 0x9E37_79B9_7F4A_7C15 ^ seed;
-    let mut next = move |n: usize| {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state % n as u64) as usize
-    };
+    let mut rng = test_support::Rng(0x9E37_79B9_7F4A_7C15 ^ seed);
     for _ in 0..200 {
         let mut mutant = bytes.to_vec();
-        for _ in 0..1 + next(6) {
-            let at = next(mutant.len());
-            match next(3) {
-                0 => mutant[at] = next(256) as u8,
-                1 => mutant[at] ^= 1 << next(8),
-                _ => mutant.truncate(at.max(1)),
-            }
-        }
+        test_support::mutate(&mut rng, &mut mutant);
         let Ok(mut reader) = Aedat4Reader::new(&mutant[..]) else {
             continue;
         };

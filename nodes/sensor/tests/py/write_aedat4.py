@@ -25,19 +25,10 @@ import sys
 import dv_processing as dv
 import numpy as np
 
+from lcg import Lcg
+
 WIDTH, HEIGHT = 346, 260
 COMPRESSIONS = ["NONE", "LZ4", "LZ4_HIGH", "ZSTD", "ZSTD_HIGH"]
-
-
-class Lcg:
-    """A 64-bit linear congruential generator: the same numbers on every machine."""
-
-    def __init__(self, seed):
-        self.state = seed
-
-    def next(self, n):
-        self.state = (self.state * 6364136223846793005 + 1442695040888963407) % (1 << 64)
-        return (self.state >> 33) % n
 
 
 def make_events(count, seed=7):
