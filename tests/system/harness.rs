@@ -9,6 +9,9 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
+#[path = "../peers.rs"]
+mod peers;
+
 /// Deadline for anything a loaded 2-core machine should manage.
 pub const PATIENCE: Duration = Duration::from_secs(60);
 
@@ -184,26 +187,14 @@ pub fn run_ok(args: &[&str]) -> Output {
     out
 }
 
-/// The peer Python (`PREDATOR_PEER_PYTHON`, default `.venv/bin/python`) if it runs `import`;
-/// None (the test is skipped, with a note) when it does not, unless `PREDATOR_REQUIRE_PEERS=1`.
-/// `packages` is what to pip-install for it.
+/// The peer Python if it runs `import` (see `tests/peers.rs`); `packages` is what to
+/// pip-install for it.
 pub fn peer_python(import: &str, packages: &str) -> Option<PathBuf> {
-    let python = std::env::var_os("PREDATOR_PEER_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python"));
-    let works = Command::new(&python)
-        .args(["-c", import])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if works {
-        return Some(python);
-    }
-    assert!(
-        std::env::var("PREDATOR_REQUIRE_PEERS").as_deref() != Ok("1"),
-        "PREDATOR_REQUIRE_PEERS=1 but `{import}` fails: python3 -m venv .venv && .venv/bin/pip install {packages}"
-    );
-    eprintln!("skipped: `{import}` fails (pip install {packages}; set PREDATOR_REQUIRE_PEERS=1 to require it)");
-    None
+    peers::peer_python(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join(".."),
+        import,
+        packages,
+    )
 }
 
 /// `predator probe SERVICE --json --count N --name NAME`: the parsed lines.

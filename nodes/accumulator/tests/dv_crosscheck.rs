@@ -25,57 +25,30 @@ use predator_sensor::{SyntheticParams, SyntheticSource};
 const W: u16 = DAVIS240_WIDTH;
 const H: u16 = DAVIS240_HEIGHT;
 
-fn workspace_root() -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    root.canonicalize().unwrap_or(root)
-}
-
-/// The Python interpreter that has dv-processing, or why there is none.
-fn find_python() -> Result<PathBuf, String> {
-    let python = std::env::var_os("PREDATOR_PEER_PYTHON")
-        .map_or_else(|| workspace_root().join(".venv/bin/python"), PathBuf::from);
-    match Command::new(&python)
-        .args(["-c", "import dv_processing, numpy"])
-        .output()
-    {
-        Ok(o) if o.status.success() => Ok(python),
-        Ok(o) => Err(format!(
-            "{} cannot import dv_processing: {}",
-            python.display(),
-            String::from_utf8_lossy(&o.stderr).trim()
-        )),
-        Err(e) => Err(format!("cannot run {}: {e}", python.display())),
-    }
-}
+#[path = "../../../tests/peers.rs"]
+mod peers;
 
 /// dv-processing's filter, reached through the helper script.
 struct Dv {
     python: PathBuf,
 }
 
-/// The peer, or `None` (after saying so on stderr) when it is missing and not required.
+/// The peer, or `None` (after saying so on stderr) when it is missing and not required; looked
+/// for once per run.
 ///
 /// # Panics
 /// When it is missing and `PREDATOR_REQUIRE_PEERS=1`.
 fn dv() -> Option<Dv> {
-    static PYTHON: OnceLock<Result<PathBuf, String>> = OnceLock::new();
-    match PYTHON.get_or_init(find_python) {
-        Ok(python) => Some(Dv {
-            python: python.clone(),
-        }),
-        Err(why) if std::env::var("PREDATOR_REQUIRE_PEERS").as_deref() == Ok("1") => panic!(
-            "PREDATOR_REQUIRE_PEERS=1 but dv-processing is not available: {why}\n\
-             install it: cd {} && python3 -m venv .venv && .venv/bin/pip install dv-processing \
-             numpy\n(or set PREDATOR_PEER_PYTHON to a python that has dv_processing)",
-            workspace_root().display()
-        ),
-        Err(_) => {
-            eprintln!(
-                "skipped: dv-processing not installed (set PREDATOR_REQUIRE_PEERS=1 to require it)"
-            );
-            None
-        }
-    }
+    static PYTHON: OnceLock<Option<PathBuf>> = OnceLock::new();
+    let python = PYTHON.get_or_init(|| {
+        let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        peers::peer_python(
+            &workspace,
+            "import dv_processing, numpy",
+            "dv-processing numpy",
+        )
+    });
+    python.clone().map(|python| Dv { python })
 }
 
 /// A path in the temp folder that no other test of this run uses.

@@ -168,10 +168,7 @@ fn spread(values: &[f64]) -> String {
 /// The AEDAT 4.0 files dv-processing writes, each read in `ROUNDS` rounds.
 fn aedat4_rows(dir: &Path, events: u64) -> Vec<Aedat4Row> {
     let Some(python) = common::peer_python() else {
-        println!(
-            "AEDAT 4.0: needs dv-processing to write the files ({})",
-            common::INSTALL
-        );
+        println!("AEDAT 4.0: skipped, it needs dv-processing to write the files");
         return Vec::new();
     };
     let out = dir.to_str().expect("a UTF-8 temporary path");

@@ -3,8 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// How to get the peer.
-pub const INSTALL: &str = "python3 -m venv .venv && .venv/bin/pip install dv-processing numpy";
+#[path = "../../../../tests/peers.rs"]
+mod peers;
 
 /// The workspace root (two levels above this crate).
 pub fn workspace() -> PathBuf {
@@ -18,31 +18,13 @@ pub fn script(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// The Python with dv-processing: `$PREDATOR_PEER_PYTHON`, else `<workspace>/.venv/bin/python`.
-///
-/// `None` when it is missing or cannot import `dv_processing` and `numpy`; then the test is
-/// skipped with a note on stderr, unless `PREDATOR_REQUIRE_PEERS=1`, which makes it fail with
-/// the install instructions.
+/// The Python with dv-processing and numpy (see `tests/peers.rs` at the workspace root).
 pub fn peer_python() -> Option<PathBuf> {
-    let python = std::env::var_os("PREDATOR_PEER_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| workspace().join(".venv/bin/python"));
-    let works = Command::new(&python)
-        .args(["-c", "import dv_processing, numpy"])
-        .output()
-        .is_ok_and(|output| output.status.success());
-    if works {
-        return Some(python);
-    }
-    if std::env::var("PREDATOR_REQUIRE_PEERS").as_deref() == Ok("1") {
-        panic!(
-            "PREDATOR_REQUIRE_PEERS=1 but {} cannot import dv_processing and numpy; install them \
-             in the workspace with `{INSTALL}` or set PREDATOR_PEER_PYTHON",
-            python.display()
-        );
-    }
-    eprintln!("skipped: dv-processing not installed (set PREDATOR_REQUIRE_PEERS=1 to require it)");
-    None
+    peers::peer_python(
+        &workspace(),
+        "import dv_processing, numpy",
+        "dv-processing numpy",
+    )
 }
 
 /// A fresh empty folder for one test's files, removed when dropped.
