@@ -78,7 +78,8 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
                         acc.reset();
                     }
                 })?;
-                if let Some(stamp) = newest {
+                // Credits matter only to a replay paced by the pipeline, which subscribes.
+                if let Some(stamp) = newest.filter(|_| credit.readers() > 0) {
                     credit.publish(&stamp, |c| {
                         c.consumed_seq = stamp.seq;
                         c.reader_pid = pid;

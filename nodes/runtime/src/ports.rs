@@ -52,6 +52,7 @@ fn arrived(seq: &Cell<SeqTracker>, counters: &Counters, stamp: &Stamp) {
 /// Publishes fixed-size messages of type `T`.
 pub struct Output<S: Service, T: Payload> {
     pub(crate) service: String,
+    pub(crate) factory: iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>,
     pub(crate) publisher: Publisher<S, T, ()>,
     pub(crate) notifier: Notifier<S>,
     pub(crate) seq: Cell<u64>,
@@ -115,6 +116,12 @@ impl<S: Service, T: Payload> Output<S, T> {
     /// The full service name.
     pub fn service(&self) -> &str {
         &self.service
+    }
+
+    /// Readers connected now (stages and probes).
+    pub fn readers(&self) -> usize {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        self.factory.dynamic_config().number_of_subscribers()
     }
 }
 

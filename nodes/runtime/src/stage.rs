@@ -213,6 +213,7 @@ impl<S: Service> StageNode<S> {
         Ok(Output {
             notifier: self.notifier(&full)?,
             service: full,
+            factory: service,
             publisher,
             seq: Cell::new(0),
             counters: self.counters.clone(),
@@ -420,7 +421,9 @@ mod tests {
     fn a_published_message_arrives_with_its_stamp_and_seq_gaps_count_as_drops() {
         let node = StageNode::<ipc::Service>::new(instance("a"), "stage").unwrap();
         let output = node.output::<CnnInput>("t/one").unwrap();
+        assert_eq!(output.readers(), 0);
         let input = node.input::<CnnInput>("t/one", None).unwrap();
+        assert_eq!(output.readers(), 1);
         let origin = Stamp {
             origin_t_us: 42,
             origin_host_ns: clock::now_host_ns(),
