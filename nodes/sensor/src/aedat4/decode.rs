@@ -450,6 +450,19 @@ pub(crate) fn zstd_fast(
     (len as u64 == size).then_some(len)
 }
 
+/// One DV event's time, `x`, `y` (as u16: a negative i16 is 0x8000 or more) and polarity.
+#[inline(always)]
+fn dv_event(event: &[u8; EVENT_SIZE]) -> (i64, u16, u16, bool) {
+    let [t0, t1, t2, t3, t4, t5, t6, t7, x0, x1, y0, y1, polarity, ..] = *event;
+    let t = i64::from_le_bytes([t0, t1, t2, t3, t4, t5, t6, t7]);
+    (
+        t,
+        u16::from_le_bytes([x0, x1]),
+        u16::from_le_bytes([y0, y1]),
+        polarity != 0,
+    )
+}
+
 /// Decodes DV events (16 bytes each) of a `width` x `height` stream into jAER coordinates.
 ///
 /// One pass without branches converts every event, assuming all are inside the sensor; a
@@ -463,24 +476,20 @@ fn decode_events(bytes: &[u8], width: u16, height: u16, out: &mut Packet, stats:
     out.events.resize(events.len(), DvsEvent::default());
     let mut outside = false;
     for (target, event) in out.events.iter_mut().zip(events) {
-        let [t0, t1, t2, t3, t4, t5, t6, t7, x0, x1, y0, y1, polarity, ..] = *event;
-        let t = i64::from_le_bytes([t0, t1, t2, t3, t4, t5, t6, t7]);
-        let (x, y) = (u16::from_le_bytes([x0, x1]), u16::from_le_bytes([y0, y1]));
+        let (t, x, y, on) = dv_event(event);
         outside |= (x >= w) | (y >= h);
-        *target = DvsEvent::new(t, x, top.wrapping_sub(y), polarity != 0);
+        *target = DvsEvent::new(t, x, top.wrapping_sub(y), on);
     }
     if outside {
         out.events.clear();
         let mut skipped = 0;
         for event in events {
-            let [t0, t1, t2, t3, t4, t5, t6, t7, x0, x1, y0, y1, polarity, ..] = *event;
-            let t = i64::from_le_bytes([t0, t1, t2, t3, t4, t5, t6, t7]);
-            let (x, y) = (u16::from_le_bytes([x0, x1]), u16::from_le_bytes([y0, y1]));
+            let (t, x, y, on) = dv_event(event);
             if x >= w || y >= h {
                 skipped += 1;
                 continue;
             }
-            out.events.push(DvsEvent::new(t, x, top - y, polarity != 0));
+            out.events.push(DvsEvent::new(t, x, top - y, on));
         }
         stats.skipped.events_out_of_range += skipped;
     }
