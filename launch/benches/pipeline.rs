@@ -11,11 +11,17 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
-use predator_messages::{CnnInput, Stamp, CNN_SIDE_PRED18};
+use predator_messages::topic::Topic;
+use predator_messages::{CnnInput, Stamp, CNN_SIDE_PRED18, STAGE_QOS};
 use predator_runtime::{clock, Flow, Instance, StageNode, Wake};
 
 const SIDE: usize = CNN_SIDE_PRED18 as usize;
-const TOPICS: [&str; 4] = ["bench/h0", "bench/h1", "bench/h2", "bench/h3"];
+const TOPICS: [Topic<CnnInput>; 4] = [
+    Topic::new("bench/h0", STAGE_QOS),
+    Topic::new("bench/h1", STAGE_QOS),
+    Topic::new("bench/h2", STAGE_QOS),
+    Topic::new("bench/h3", STAGE_QOS),
+];
 /// How long the flat-out runs publish.
 const FLAT_OUT: Duration = Duration::from_secs(2);
 
@@ -55,7 +61,7 @@ fn runtime_role(args: &[String]) {
     let node = StageNode::<ipc::Service>::new(instance, &format!("{role}{hop}")).unwrap();
     let mut lat: Vec<f32> = Vec::with_capacity(count.min(1 << 20) as usize);
     if role == "source" {
-        let output = node.output::<CnnInput>(TOPICS[0]).unwrap();
+        let output = node.output(TOPICS[0]).unwrap();
         let mut seq = 0u64;
         if period_us == 0 {
             // Flat out for FLAT_OUT: the sustained rate is what the far end receives.
@@ -87,18 +93,17 @@ fn runtime_role(args: &[String]) {
         .unwrap();
         return;
     }
-    let input = node.input::<CnnInput>(TOPICS[hop - 1], None).unwrap();
-    let output = (role == "relay").then(|| node.output::<CnnInput>(TOPICS[hop]).unwrap());
+    let input = node.input(TOPICS[hop - 1], None).unwrap();
+    let output = (role == "relay").then(|| node.output(TOPICS[hop]).unwrap());
     let mut received = 0u64;
     node.run(&[&input], None, |wake| {
         if let Wake::Input(_) = wake {
-            let mut result = Ok(());
             input.drain(64, |s| {
                 let now = clock::now_host_ns();
                 lat.push(now.saturating_sub(s.stamp.published_host_ns) as f32 / 1000.0);
                 received += 1;
                 if let Some(o) = &output {
-                    let r = o.publish(&s.stamp, |out| {
+                    o.publish(&s.stamp, |out| {
                         out.side = s.side;
                         out.origin = s.origin;
                         out.event_count = s.event_count;
@@ -107,13 +112,10 @@ fn runtime_role(args: &[String]) {
                         out.last_t_us = s.last_t_us;
                         out.reserved = [0; 5];
                         out.values[..SIDE * SIDE].copy_from_slice(&s.values[..SIDE * SIDE]);
-                    });
-                    if let Err(e) = r {
-                        result = Err(e);
-                    }
+                    })?;
                 }
+                Ok(())
             })?;
-            result?;
         }
         Ok(if received >= count {
             Flow::Stop
@@ -458,7 +460,7 @@ restart = {{ policy = "always", max = {max}, window_s = 600, backoff_ms = 200 }}
     let instance = Instance::new(&instance_name, None).unwrap();
     let node = instance.create_node::<ipc::Service>("observer").unwrap();
     let builder = node
-        .service_builder(&instance.service_name(TOPICS[1]).unwrap())
+        .service_builder(&instance.service_name(TOPICS[1].name).unwrap())
         .publish_subscribe::<CnnInput>();
     let service = predator_runtime::with_qos(builder, &predator_messages::STAGE_QOS)
         .open_or_create()

@@ -19,18 +19,20 @@
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
-use predator_messages::{env, topic, CnnOutput, Stamp, CNN_OUTPUTS, CNN_OUTPUT_NAMES};
-use predator_runtime::{clock, Flow, RuntimeError, StageNode, Wake};
-use serde::Deserialize;
+use predator_messages::{topic, Stamp, CNN_OUTPUTS, CNN_OUTPUT_NAMES};
+use predator_runtime::{
+    clock, Bounds, Flow, ParamError, RuntimeError, StageNode, StageParams, Wake,
+};
+use serde::{Deserialize, Serialize};
 
-#[derive(Deserialize)]
+#[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Step {
     class: String,
     ms: f64,
 }
 
-#[derive(Deserialize)]
+#[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 struct Script {
     rate_hz: f64,
@@ -53,37 +55,44 @@ impl Default for Script {
     }
 }
 
-fn class_index(name: &str) -> Result<usize, String> {
-    CNN_OUTPUT_NAMES
-        .iter()
-        .position(|n| *n == name)
-        .ok_or_else(|| format!("unknown class `{name}`; one of {CNN_OUTPUT_NAMES:?}"))
+impl StageParams for Script {
+    fn validate(&self) -> Result<(), ParamError> {
+        ParamError::check("rate_hz", self.rate_hz, Bounds::positive(10_000.0))?;
+        ParamError::check(
+            "confidence",
+            f64::from(self.confidence),
+            Bounds::closed(0.0, 1.0),
+        )?;
+        ParamError::check("steps", self.steps.len() as f64, Bounds::at_least(1.0))?;
+        for (i, step) in self.steps.iter().enumerate() {
+            ParamError::check_one_of(&format!("steps.{i}.class"), &*step.class, &CNN_OUTPUT_NAMES)?;
+            ParamError::check(
+                &format!("steps.{i}.ms"),
+                step.ms,
+                Bounds::positive(f64::MAX),
+            )?;
+        }
+        Ok(())
+    }
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), RuntimeError> {
     predator_runtime::logging::init("scripted_inferencer");
-    let json = std::env::var(env::PARAMS).unwrap_or_else(|_| "{}".into());
-    let script: Script = serde_json::from_str(&json).map_err(|e| format!("params: {e}"))?;
-    if !(script.rate_hz > 0.0 && script.rate_hz <= 10_000.0) {
-        return Err("params: rate_hz must be in (0, 10000]".into());
-    }
-    if !(0.0..=1.0).contains(&script.confidence) || script.steps.is_empty() {
-        return Err("params: confidence must be in 0..=1 and steps not empty".into());
-    }
-    let mut steps = Vec::new();
-    for s in &script.steps {
-        if !(s.ms.is_finite() && s.ms > 0.0) {
-            return Err(format!("params: step `{}`: ms must be positive", s.class).into());
-        }
-        steps.push((
-            class_index(&s.class)?,
-            Duration::from_secs_f64(s.ms / 1000.0),
-        ));
-    }
+    let (node, script) = StageNode::<ipc::Service>::from_launcher::<Script>("scripted_inferencer")?;
+    let steps: Vec<(usize, Duration)> = script
+        .steps
+        .iter()
+        .map(|s| {
+            let class = CNN_OUTPUT_NAMES.iter().position(|n| *n == s.class);
+            (
+                class.unwrap_or(CNN_OUTPUT_NAMES.len() - 1),
+                Duration::from_secs_f64(s.ms / 1000.0),
+            )
+        })
+        .collect();
     let total: Duration = steps.iter().map(|s| s.1).sum();
 
-    let node = StageNode::<ipc::Service>::from_env()?;
-    let output = node.output::<CnnOutput>(topic::CNN_OUTPUT)?;
+    let output = node.output(topic::CNN_OUTPUT)?;
     let start = Instant::now();
     let rest = (1.0 - script.confidence) / (CNN_OUTPUTS - 1) as f32;
     node.run(

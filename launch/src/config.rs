@@ -473,7 +473,9 @@ fn check_params(
             }
             err
         }
-        stages::ParamsError::Invalid { parameter, message } => {
+        stages::ParamsError::Encode(e) => ctx.at(span.clone(), &key, e.to_string()),
+        stages::ParamsError::Invalid(e) => {
+            let (parameter, message) = (e.parameter(), e.to_string());
             // A dotted parameter (`field.safety_radius_m`) is in a nested table.
             let mut at = None;
             let mut table = params.and_then(|p| p.get_ref().as_table());

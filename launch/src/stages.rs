@@ -1,25 +1,22 @@
-//! The stages built into `predator`: their names, parameter checks and entry points.
+//! The stages built into `predator`: one row each, its name, its parameters and its entry point.
 //!
 //! A stage is absent from this table until it is really built; a config naming it gets an
-//! "unknown stage" error, never a stand-in.
+//! "unknown stage" error, never a stand-in. Adding a stage is one row: its parameter type (a
+//! [`StageParams`]) and its `node::run`.
 
 use std::path::Path;
 
-use serde::de::DeserializeOwned;
-use serde::Serialize;
+use predator_runtime::{CheckedParamsError, ParamError, StageParams};
 
 /// Why a stage's `params` table was refused.
 #[derive(Debug)]
 pub enum ParamsError {
     /// Not the shape of the stage's parameter type (unknown key, wrong type).
     Toml(toml::de::Error),
-    /// The right shape, but a value out of range.
-    Invalid {
-        /// The parameter, as spelled in the config.
-        parameter: String,
-        /// What is wrong.
-        message: String,
-    },
+    /// The right shape, but a value is refused.
+    Invalid(ParamError),
+    /// Checked, but not representable as JSON for the node process.
+    Encode(serde_json::Error),
 }
 
 /// A stage built into `predator`.
@@ -31,49 +28,21 @@ pub struct BuiltinStage {
     /// Checks a `params` table and returns it as JSON for the node process; file paths in it
     /// are resolved against the launch config's folder (the second argument).
     pub check_params: fn(toml::de::Deserializer<'_>, &Path) -> Result<String, ParamsError>,
-    /// Runs the stage in this process (`predator node STAGE`), with its params as JSON.
-    pub run: fn(&str) -> anyhow::Result<()>,
+    /// Runs the stage in this process (`predator node STAGE`); it reads its parameters and its
+    /// node from the launcher's environment.
+    pub run: fn() -> Result<(), predator_runtime::RuntimeError>,
 }
 
-fn check<P: DeserializeOwned + Serialize>(
+/// [`BuiltinStage::check_params`] for the parameter type `P`.
+fn check<P: StageParams>(
     de: toml::de::Deserializer<'_>,
-    validate: impl FnOnce(&mut P) -> Result<(), (String, String)>,
+    base: &Path,
 ) -> Result<String, ParamsError> {
-    let mut params = P::deserialize(de).map_err(ParamsError::Toml)?;
-    validate(&mut params)
-        .map_err(|(parameter, message)| ParamsError::Invalid { parameter, message })?;
-    serde_json::to_string(&params).map_err(|e| ParamsError::Invalid {
-        parameter: String::new(),
-        message: e.to_string(),
-    })
-}
-
-fn check_sensor(de: toml::de::Deserializer<'_>, base: &Path) -> Result<String, ParamsError> {
-    check::<predator_sensor::SensorParams>(de, |p| {
-        p.resolve(base)
-            .map_err(|e| (e.parameter().to_string(), e.to_string()))
-    })
-}
-
-fn check_accumulator(de: toml::de::Deserializer<'_>, _base: &Path) -> Result<String, ParamsError> {
-    check::<predator_accumulator::AccumulatorParams>(de, |p| {
-        p.validate()
-            .map_err(|e| (e.parameter().to_string(), e.to_string()))
-    })
-}
-
-fn check_extractor(de: toml::de::Deserializer<'_>, _base: &Path) -> Result<String, ParamsError> {
-    check::<predator_extractor::ExtractorParams>(de, |p| {
-        p.validate()
-            .map_err(|e| (e.parameter().to_string(), e.to_string()))
-    })
-}
-
-fn check_controller(de: toml::de::Deserializer<'_>, _base: &Path) -> Result<String, ParamsError> {
-    check::<predator_controller::ControllerParams>(de, |p| {
-        p.validate()
-            .map_err(|e| (e.parameter().to_string(), e.to_string()))
-    })
+    let params = P::checked(de, base).map_err(|e| match e {
+        CheckedParamsError::Shape(e) => ParamsError::Toml(e),
+        CheckedParamsError::Value(e) => ParamsError::Invalid(e),
+    })?;
+    serde_json::to_string(&params).map_err(ParamsError::Encode)
 }
 
 /// Every built-in stage, in pipeline order.
@@ -81,26 +50,26 @@ pub const STAGES: &[BuiltinStage] = &[
     BuiltinStage {
         name: "sensor",
         about: "produces DVS event batches and APS frames (source = \"synthetic\", \"aedat\" or \"dv_tcp\")",
-        check_params: check_sensor,
-        run: |params| Ok(predator_sensor::node::run(params)?),
+        check_params: check::<predator_sensor::SensorParams>,
+        run: predator_sensor::node::run,
     },
     BuiltinStage {
         name: "accumulator",
         about: "turns DVS events into CNN inputs (5k-event histograms as PRED18)",
-        check_params: check_accumulator,
-        run: |params| Ok(predator_accumulator::node::run(params)?),
+        check_params: check::<predator_accumulator::AccumulatorParams>,
+        run: predator_accumulator::node::run,
     },
     BuiltinStage {
         name: "extractor",
         about: "turns CNN outputs into the prey's angle and distance (PRED18's analog and digital decisions)",
-        check_params: check_extractor,
-        run: |params| Ok(predator_extractor::node::run(params)?),
+        check_params: check::<predator_extractor::ExtractorParams>,
+        run: predator_extractor::node::run,
     },
     BuiltinStage {
         name: "controller",
         about: "chases the prey: FSM with potential-field avoidance, cmd_vel over ROS 2 (stops on dead perception)",
-        check_params: check_controller,
-        run: |params| Ok(predator_controller::node::run(params)?),
+        check_params: check::<predator_controller::ControllerParams>,
+        run: predator_controller::node::run,
     },
 ];
 

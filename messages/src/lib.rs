@@ -7,13 +7,16 @@
 //! same. Every payload starts with a [`Stamp`]: a sequence number and the origin sensor timestamp
 //! of the data it was computed from, so any reader can measure latency hop by hop.
 //!
+//! Each topic's name, payload type and QoS are one typed constant in [`topic`] (and one row of
+//! [`topic::ALL`] for tools that handle any topic).
+//!
 //! Enumerations are carried as plain integers with named constants (and `from_u8` decoders),
 //! never as Rust enums: a malformed or foreign message must not be able to put an invalid
 //! discriminant into memory that Rust reads.
 //!
 //! ```
 //! use predator_messages::{service_name, topic};
-//! assert_eq!(service_name("sim", topic::CNN_INPUT), "predator/sim/cnn/input");
+//! assert_eq!(service_name("sim", topic::CNN_INPUT.name), "predator/sim/cnn/input");
 //! ```
 #![warn(missing_docs)]
 
@@ -21,6 +24,7 @@ pub mod control;
 pub mod names;
 pub mod payload;
 pub mod qos;
+pub mod topic;
 
 pub use control::*;
 pub use names::*;

@@ -1,31 +1,5 @@
 //! Service names: `predator/<instance>/<topic>`, so every launch instance has its own namespace.
 
-/// Topics (the part of a service name after the instance). A stage never writes these as
-/// literals.
-pub mod topic {
-    /// DVS event batches (`[DvsEvent]` with an `EventBatchHeader`), from the sensor.
-    pub const DVS_EVENTS: &str = "dvs/events";
-    /// APS frames ([`crate::ApsFrame`]), from the sensor.
-    pub const APS_FRAMES: &str = "aps/frames";
-    /// Event credits ([`crate::EventCredit`]): how far each stage reading `dvs/events` has got.
-    pub const DVS_CREDIT: &str = "dvs/credit";
-    /// Ground truth ([`crate::GroundTruth`]), from the sensor (labelled recordings, simulator).
-    pub const GROUND_TRUTH: &str = "truth/labels";
-    /// CNN inputs ([`crate::CnnInput`]), from the accumulator.
-    pub const CNN_INPUT: &str = "cnn/input";
-    /// CNN outputs ([`crate::CnnOutput`]), from the inferencer.
-    pub const CNN_OUTPUT: &str = "cnn/output";
-    /// Prey position ([`crate::PreyPosition`]), from the extractor.
-    pub const PREY_POSITION: &str = "prey/position";
-    /// Controller state ([`crate::ControllerState`]), from the controller.
-    pub const CONTROLLER_STATE: &str = "controller/state";
-    /// Counters of every node ([`crate::NodeStats`]), about once a second.
-    pub const NODE_STATS: &str = "runtime/stats";
-    /// The launcher's control requests ([`crate::ControlRequest`] -> [`crate::ControlReply`]);
-    /// an event service of the same name wakes the launcher.
-    pub const CONTROL: &str = "launcher/control";
-}
-
 /// The first part of every service name.
 pub const SERVICE_PREFIX: &str = "predator";
 
@@ -76,7 +50,7 @@ mod tests {
 
     #[test]
     fn topic_of_accepts_only_its_own_instance() {
-        let s = service_name("a", topic::CNN_INPUT);
+        let s = service_name("a", crate::topic::CNN_INPUT.name);
         assert_eq!(topic_of("a", &s), Some("cnn/input"));
         assert_eq!(topic_of("ab", &s), None);
         assert_eq!(topic_of("b", &s), None);

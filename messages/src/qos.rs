@@ -50,16 +50,6 @@ pub const CREDIT_QOS: TopicQos = TopicQos {
     max_slice_len: 0,
 };
 
-/// The QoS of a stage topic (fixed-size payloads).
-pub fn qos_of(topic: &str) -> TopicQos {
-    match topic {
-        crate::topic::APS_FRAMES => APS_QOS,
-        crate::topic::DVS_EVENTS => EVENTS_QOS,
-        crate::topic::DVS_CREDIT => CREDIT_QOS,
-        _ => STAGE_QOS,
-    }
-}
-
 /// Node counters: every node of an instance publishes on one service.
 pub const STATS_QOS: TopicQos = TopicQos {
     history: 0,

@@ -7,6 +7,7 @@ use predator_messages::{
 };
 use predator_runtime::Instance;
 
+use super::instance;
 use crate::control;
 use crate::report::{self, NodeLine};
 
@@ -15,8 +16,39 @@ const QUICK: Duration = Duration::from_secs(5);
 /// How long a restart may take: the node gets its stop timeout, then a new process starts.
 const RESTART: Duration = Duration::from_secs(75);
 
+/// The flags of `predator status`.
+#[derive(Debug, clap::Args)]
+pub struct StatusArgs {
+    /// Instance name (default: the only running instance).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// One JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The flags of `predator restart`.
+#[derive(Debug, clap::Args)]
+pub struct RestartArgs {
+    /// The node (its name in the launch config).
+    pub node: String,
+    /// Instance name (default: the only running instance).
+    #[arg(long)]
+    pub name: Option<String>,
+}
+
+/// The flags of `predator stop`.
+#[derive(Debug, clap::Args)]
+pub struct StopArgs {
+    /// Instance name (default: the only running instance).
+    #[arg(long)]
+    pub name: Option<String>,
+}
+
 /// `predator status`.
-pub fn status(instance: &Instance, json: bool) -> anyhow::Result<()> {
+pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
+    let instance: &Instance = &instance(args.name.as_deref())?;
+    let json = args.json;
     let reply = control::call(
         instance,
         ControlRequest {
@@ -49,7 +81,9 @@ pub fn status(instance: &Instance, json: bool) -> anyhow::Result<()> {
 }
 
 /// `predator restart NODE`.
-pub fn restart(instance: &Instance, node: &str) -> anyhow::Result<()> {
+pub fn restart(args: &RestartArgs) -> anyhow::Result<()> {
+    let instance: &Instance = &instance(args.name.as_deref())?;
+    let node: &str = &args.node;
     let reply = control::call(
         instance,
         ControlRequest {
@@ -65,7 +99,8 @@ pub fn restart(instance: &Instance, node: &str) -> anyhow::Result<()> {
 }
 
 /// `predator stop`.
-pub fn stop(instance: &Instance) -> anyhow::Result<()> {
+pub fn stop(args: &StopArgs) -> anyhow::Result<()> {
+    let instance: &Instance = &instance(args.name.as_deref())?;
     let reply = control::call(
         instance,
         ControlRequest {

@@ -7,18 +7,43 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use predator_accumulator::{Accumulator, AccumulatorParams};
 use predator_messages::{CnnInput, CNN_OUTPUT_NAMES, INPUT_ORIGIN_APS};
-use predator_sensor::aedat2::Packet;
 use predator_sensor::labels::{parse_labels, Labels};
 use predator_sensor::recording::Recording;
+use predator_sensor::Packet;
 use serde_json::json;
+use std::path::PathBuf;
 
-use crate::cli::FramesArgs;
 use crate::config::{self, NodeKind};
 use crate::images::{self, Grid};
 use crate::truth::{self, SizeThresholds};
 
 /// Inputs shown in grid.png.
 const GRID_TILES: usize = 100;
+
+/// The flags of `predator frames`.
+#[derive(Debug, clap::Args)]
+pub struct FramesArgs {
+    /// The recording (AEDAT 2.0 as jAER writes it, 3.1 or 4.0).
+    pub recording: PathBuf,
+    /// Folder for the PNG images.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// One JSON object per CNN input per line on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Take the accumulator parameters from this launch config.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// The accumulator node of that config.
+    #[arg(long, default_value = "accumulator")]
+    pub node: String,
+    /// The TargetLabeler file (default: `<recording>-targets.txt` beside it, if present).
+    #[arg(long, value_name = "FILE")]
+    pub labels: Option<PathBuf>,
+    /// Stop after N inputs.
+    #[arg(long, value_name = "N")]
+    pub max: Option<u64>,
+}
 
 fn params(opts: &FramesArgs) -> anyhow::Result<AccumulatorParams> {
     let Some(path) = &opts.config else {

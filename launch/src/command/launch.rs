@@ -22,15 +22,20 @@ use crate::supervisor::{Event, Supervisor};
 /// How often the launcher looks at its children (exit detection, restart timing).
 const SUPERVISE_PERIOD: Duration = Duration::from_millis(10);
 
-/// Options of `predator launch`.
-pub struct LaunchOptions {
-    /// The launch config.
+/// The flags of `predator launch`.
+#[derive(Debug, clap::Args)]
+pub struct LaunchArgs {
+    /// The launch config (TOML), e.g. config/sim.toml.
     pub config: PathBuf,
-    /// Instance name instead of the config's.
+    /// Instance name (default: the config's `name`). Instances with different names run
+    /// side by side without seeing each other's data.
+    #[arg(long)]
     pub name: Option<String>,
-    /// Stop after this long.
+    /// Stop cleanly after this many seconds.
+    #[arg(long, value_name = "SECONDS", value_parser = super::seconds)]
     pub duration: Option<Duration>,
-    /// Print the final report as JSON.
+    /// Print the final report as one JSON object.
+    #[arg(long)]
     pub json: bool,
 }
 
@@ -41,7 +46,9 @@ struct PendingRestart {
 }
 
 /// Runs `predator launch`.
-pub fn run(opts: LaunchOptions) -> anyhow::Result<()> {
+pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
+    predator_runtime::logging::init("launcher");
+    let _span = tracing::info_span!("launcher").entered();
     let cfg = config::load(&opts.config)?;
     let name = opts.name.clone().unwrap_or_else(|| cfg.name.clone());
     let instance = Instance::new(&name, cfg.iceoryx2_config.as_deref())?;
@@ -71,7 +78,7 @@ pub fn run(opts: LaunchOptions) -> anyhow::Result<()> {
     })?;
 
     let exe = std::env::current_exe().context("cannot find the predator binary")?;
-    let mut sup = Supervisor::new(instance.clone(), exe, cfg.stop_timeout, cfg.nodes.clone());
+    let sup = Supervisor::new(instance.clone(), exe, cfg.stop_timeout, cfg.nodes.clone());
     tracing::info!(instance = %name, config = %cfg.path.display(), nodes = cfg.nodes.len(), "launching");
 
     let waitset = WaitSetBuilder::new()
@@ -84,96 +91,39 @@ pub fn run(opts: LaunchOptions) -> anyhow::Result<()> {
         .attach_interval(SUPERVISE_PERIOD)
         .map_err(|e| anyhow!("cannot attach timer: {e:?}"))?;
 
-    let started = Instant::now();
-    let mut pending: Vec<PendingRestart> = Vec::new();
-    let mut stop_replies: Vec<PendingRequest> = Vec::new();
-    let mut stop_reason = "signal";
-    let mut last_cleanup = Instant::now();
+    let mut launcher = Launcher {
+        sup,
+        stats,
+        config: opts.config.clone(),
+        duration: opts.duration,
+        started: Instant::now(),
+        pending: Vec::new(),
+        stop_replies: Vec::new(),
+        stop_reason: "signal",
+        last_cleanup: Instant::now(),
+    };
     let outcome = waitset.wait_and_process(|id| {
         if id.has_event_from(&control_guard) {
-            while let Some(request) = control.receive() {
-                match request.payload().command {
-                    COMMAND_STATUS => control::answer(request, &reply(&sup, true, "")),
-                    COMMAND_RESTART => {
-                        let node_name = text_of(&request.payload().node);
-                        match restart(&mut sup, &opts.config, &node_name) {
-                            Ok(i) => pending.push(PendingRestart {
-                                request,
-                                node: i,
-                                generation: sup.nodes()[i].generation,
-                            }),
-                            Err(e) => {
-                                control::answer(request, &reply(&sup, false, &format!("{e:#}")))
-                            }
-                        }
-                    }
-                    COMMAND_STOP => {
-                        stop_reason = "stop command";
-                        stop_replies.push(request);
-                    }
-                    other => control::answer(
-                        request,
-                        &reply(&sup, false, &format!("unknown command {other}")),
-                    ),
-                }
-            }
+            launcher.on_control(&control);
         }
-        if id.has_event_from(&tick) {
-            for event in sup.poll() {
-                log_event(&event);
-            }
-            while let Ok(Some(sample)) = stats.receive() {
-                sup.take_stats(*sample.payload());
-            }
-            answer_restarts(&sup, &mut pending);
-            if last_cleanup.elapsed() >= Duration::from_secs(1) {
-                node.try_cleanup_dead_nodes();
-                last_cleanup = Instant::now();
-            }
-            if opts.duration.is_some_and(|d| started.elapsed() >= d) {
-                stop_reason = "duration elapsed";
-                return CallbackProgression::Stop;
-            }
-        }
-        if stop_replies.is_empty() {
-            CallbackProgression::Continue
-        } else {
+        let due = id.has_event_from(&tick) && launcher.on_tick(&node) == Step::Stop;
+        if due || !launcher.stop_replies.is_empty() {
             CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
         }
     });
     if let Err(e) = &outcome {
         tracing::error!(error = ?e, "launcher wait failed; stopping the nodes");
     }
-    tracing::info!(instance = %name, reason = stop_reason, "stopping");
-    for request in stop_replies.drain(..) {
-        control::answer(request, &reply(&sup, true, "stopping"));
-    }
-    // The last counters, for the report.
-    while let Ok(Some(sample)) = stats.receive() {
-        sup.take_stats(*sample.payload());
-    }
-    let mut final_status: Vec<_> = (0..sup.nodes().len()).map(|i| sup.status(i)).collect();
-    for event in sup.stop_all() {
-        log_event(&event);
-    }
-    // Each node publishes its final counters as it exits: the report uses those.
-    while let Ok(Some(sample)) = stats.receive() {
-        sup.take_stats(*sample.payload());
-    }
-    for (i, status) in final_status.iter_mut().enumerate() {
-        if let Some(s) = sup.stats(i) {
-            status.stats = s;
-            status.has_stats = 1;
-        }
-    }
-    for p in pending.drain(..) {
-        control::answer(p.request, &reply(&sup, false, "the instance is stopping"));
-    }
+    tracing::info!(instance = %name, reason = launcher.stop_reason, "stopping");
+    let elapsed = launcher.started.elapsed();
+    let final_status = launcher.stop_all();
 
     drop(tick);
     drop(control_guard);
     drop(waitset);
-    drop(stats);
+    drop(launcher);
     drop(control);
     drop(node);
     let leftovers = cleanup::finish(&instance)?;
@@ -183,8 +133,115 @@ pub fn run(opts: LaunchOptions) -> anyhow::Result<()> {
             "iceoryx2 files of the instance are still in use by other processes (probes?)"
         );
     }
-    report::print(&name, started.elapsed(), &final_status, opts.json);
+    report::print(&name, elapsed, &final_status, opts.json);
     Ok(())
+}
+
+/// What the launch loop does after a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Step {
+    Continue,
+    Stop,
+}
+
+/// The launch loop's state: the supervised nodes, their counters, and the requests in flight.
+struct Launcher {
+    sup: Supervisor,
+    stats: Subscriber<ipc::Service, NodeStats, ()>,
+    config: PathBuf,
+    duration: Option<Duration>,
+    started: Instant,
+    pending: Vec<PendingRestart>,
+    stop_replies: Vec<PendingRequest>,
+    stop_reason: &'static str,
+    last_cleanup: Instant,
+}
+
+impl Launcher {
+    /// Answers (or queues) every waiting control request.
+    fn on_control(&mut self, control: &ControlServer) {
+        while let Some(request) = control.receive() {
+            let sup = &mut self.sup;
+            match request.payload().command {
+                COMMAND_STATUS => control::answer(request, &reply(sup, true, "")),
+                COMMAND_RESTART => {
+                    let node_name = text_of(&request.payload().node);
+                    match restart(sup, &self.config, &node_name) {
+                        Ok(i) => self.pending.push(PendingRestart {
+                            request,
+                            node: i,
+                            generation: sup.nodes()[i].generation,
+                        }),
+                        Err(e) => control::answer(request, &reply(sup, false, &format!("{e:#}"))),
+                    }
+                }
+                COMMAND_STOP => {
+                    self.stop_reason = "stop command";
+                    self.stop_replies.push(request);
+                }
+                other => control::answer(
+                    request,
+                    &reply(sup, false, &format!("unknown command {other}")),
+                ),
+            }
+        }
+    }
+
+    /// Supervises: node exits and restarts, counters, answered restarts, dead-node cleanup,
+    /// and --duration.
+    fn on_tick(&mut self, node: &iceoryx2::prelude::Node<ipc::Service>) -> Step {
+        for event in self.sup.poll() {
+            log_event(&event);
+        }
+        self.drain_stats();
+        answer_restarts(&self.sup, &mut self.pending);
+        if self.last_cleanup.elapsed() >= Duration::from_secs(1) {
+            node.try_cleanup_dead_nodes();
+            self.last_cleanup = Instant::now();
+        }
+        if self.duration.is_some_and(|d| self.started.elapsed() >= d) {
+            self.stop_reason = "duration elapsed";
+            return Step::Stop;
+        }
+        Step::Continue
+    }
+
+    /// Takes every node counter sample that arrived.
+    fn drain_stats(&mut self) {
+        while let Ok(Some(sample)) = self.stats.receive() {
+            self.sup.take_stats(*sample.payload());
+        }
+    }
+
+    /// Answers the stop requests, stops every node and returns each node's final status with
+    /// the counters it published as it exited.
+    fn stop_all(&mut self) -> Vec<predator_messages::NodeStatus> {
+        for request in self.stop_replies.drain(..) {
+            control::answer(request, &reply(&self.sup, true, "stopping"));
+        }
+        self.drain_stats();
+        let mut final_status: Vec<_> = (0..self.sup.nodes().len())
+            .map(|i| self.sup.status(i))
+            .collect();
+        for event in self.sup.stop_all() {
+            log_event(&event);
+        }
+        // Each node publishes its final counters as it exits: the report uses those.
+        self.drain_stats();
+        for (i, status) in final_status.iter_mut().enumerate() {
+            if let Some(s) = self.sup.stats(i) {
+                status.stats = s;
+                status.has_stats = 1;
+            }
+        }
+        for p in self.pending.drain(..) {
+            control::answer(
+                p.request,
+                &reply(&self.sup, false, "the instance is stopping"),
+            );
+        }
+        final_status
+    }
 }
 
 fn stats_subscriber(

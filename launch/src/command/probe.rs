@@ -10,7 +10,11 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, bail};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{ipc, CallbackProgression, Node, ServiceName, WaitSetBuilder};
+use iceoryx2::service::marker::{CustomHeaderMarker, CustomPayloadMarker};
 use iceoryx2::service::port_factory::PortFactory as _;
+use iceoryx2::service::static_config::message_type_details::{
+    MessageTypeDetails, TypeDetail, TypeVariant,
+};
 use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use iceoryx2::service::Service as _;
 use predator_messages::{
@@ -24,20 +28,50 @@ use crate::probe::{json_line, render_image, text_line, Describe, EventBatchView,
 /// Buffer the probe asks for (at most the service's).
 const PROBE_BUFFER: usize = 16;
 
-/// Options of `predator probe SERVICE`.
-pub struct EchoOptions {
-    /// The topic (`cnn/input`) or full service name.
-    pub service: String,
-    /// One JSON object per sample per line.
+/// The flags of `predator probe`.
+#[derive(Debug, clap::Args)]
+pub struct ProbeArgs {
+    /// The service, by topic (dvs/events, cnn/input, runtime/stats, ...) or full name.
+    pub service: Option<String>,
+    /// Instance name (default: the only running instance).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Exactly one JSON object per sample per line (or per service when listing).
+    #[arg(long)]
     pub json: bool,
-    /// Stop after this many samples.
+    /// Stop after N samples.
+    #[arg(long, value_name = "N")]
     pub count: Option<u64>,
-    /// Stop after this long.
+    /// Stop after this many seconds.
+    #[arg(long, value_name = "SECONDS", value_parser = super::seconds)]
     pub duration: Option<Duration>,
-    /// Draw images in the terminal.
+    /// Draw images (CNN inputs) in the terminal.
+    #[arg(long)]
     pub show: bool,
-    /// How long to wait for the service to appear.
+    /// Wait this long for the service to appear.
+    #[arg(long, value_name = "SECONDS", value_parser = super::seconds, default_value = "10")]
     pub wait: Duration,
+    /// When listing: measure rates over this many seconds.
+    #[arg(long, value_name = "SECONDS", value_parser = super::seconds, default_value = "1")]
+    pub window: Duration,
+}
+
+/// Runs `predator probe`: lists the services, or prints one's samples.
+pub fn run(args: &ProbeArgs) -> anyhow::Result<()> {
+    predator_runtime::logging::init("probe");
+    let instance = super::instance(args.name.as_deref())?;
+    let result = match &args.service {
+        None => list(&instance, args.window, args.json),
+        Some(service) => echo(&instance, service, args),
+    };
+    // A probe of an instance that is not running must not leave its files behind.
+    if !crate::registry::running()
+        .iter()
+        .any(|e| e.name == instance.name())
+    {
+        crate::cleanup::finish(&instance)?;
+    }
+    result
 }
 
 /// One publish-subscribe service of the instance.
@@ -53,13 +87,26 @@ pub struct ServiceInfo {
     pub rate_hz: Option<f64>,
 }
 
-fn services(instance: &Instance) -> anyhow::Result<Vec<(ServiceName, String, usize)>> {
+/// A publish-subscribe service of the instance: its name and its stored type details.
+struct Found {
+    name: ServiceName,
+    types: MessageTypeDetails,
+}
+
+impl Found {
+    fn type_name(&self) -> String {
+        self.types.payload.type_name().to_string()
+    }
+}
+
+fn services(instance: &Instance) -> anyhow::Result<Vec<Found>> {
     let mut found = Vec::new();
     ipc::Service::list(instance.iox_config(), |details| {
         if let MessagingPattern::PublishSubscribe(ps) = details.static_details.messaging_pattern() {
-            let name = *details.static_details.name();
-            let payload = &ps.message_type_details().payload;
-            found.push((name, payload.type_name().to_string(), payload.size()));
+            found.push(Found {
+                name: *details.static_details.name(),
+                types: *ps.message_type_details(),
+            });
         }
         CallbackProgression::Continue
     })
@@ -69,7 +116,7 @@ fn services(instance: &Instance) -> anyhow::Result<Vec<(ServiceName, String, usi
             instance.name()
         )
     })?;
-    found.sort_by(|a, b| a.0.as_str().cmp(b.0.as_str()));
+    found.sort_by(|a, b| a.name.as_str().cmp(b.name.as_str()));
     Ok(found)
 }
 
@@ -78,16 +125,16 @@ pub fn list(instance: &Instance, window: Duration, json: bool) -> anyhow::Result
     let node = instance.create_node::<ipc::Service>(&format!("probe-{}", std::process::id()))?;
     let found = services(instance)?;
     let mut counters: Vec<(ServiceInfo, Option<Counter>)> = Vec::new();
-    for (name, type_name, size) in found {
-        let Some(topic) = topic_of(instance.name(), name.as_str()) else {
+    for service in found {
+        let Some(topic) = topic_of(instance.name(), service.name.as_str()) else {
             continue;
         };
-        let counter = counter_for(&node, &name, &type_name);
+        let counter = counter_for(&node, &service);
         counters.push((
             ServiceInfo {
                 topic: topic.to_string(),
-                type_name,
-                payload_bytes: size,
+                type_name: service.type_name(),
+                payload_bytes: service.types.payload.size(),
                 rate_hz: None,
             },
             counter,
@@ -155,59 +202,46 @@ fn counting(take_one: impl Fn() -> bool + 'static) -> Counter {
     })
 }
 
-fn counter_for(node: &Node<ipc::Service>, name: &ServiceName, type_name: &str) -> Option<Counter> {
-    fn fixed<T: Payload>(node: &Node<ipc::Service>, name: &ServiceName) -> Option<Counter> {
-        let sub = node
-            .service_builder(name)
-            .publish_subscribe::<T>()
-            .open()
-            .ok()?
-            .subscriber_builder()
-            .create()
-            .ok()?;
-        Some(counting(move || matches!(sub.receive(), Ok(Some(_)))))
-    }
-    match type_name {
-        "predator::v1::DvsEvent" => {
-            let sub = node
-                .service_builder(name)
-                .publish_subscribe::<[DvsEvent]>()
-                .user_header::<EventBatchHeader>()
-                .open()
-                .ok()?
-                .subscriber_builder()
-                .create()
-                .ok()?;
-            Some(counting(move || matches!(sub.receive(), Ok(Some(_)))))
-        }
-        "predator::v1::CnnInput" => fixed::<CnnInput>(node, name),
-        "predator::v1::CnnOutput" => fixed::<CnnOutput>(node, name),
-        "predator::v1::ApsFrame" => fixed::<ApsFrame>(node, name),
-        "predator::v1::PreyPosition" => fixed::<PreyPosition>(node, name),
-        "predator::v1::ControllerState" => fixed::<ControllerState>(node, name),
-        "predator::v1::NodeStats" => fixed::<NodeStats>(node, name),
-        "predator::v1::GroundTruth" => fixed::<GroundTruth>(node, name),
-        "predator::v1::EventCredit" => fixed::<EventCredit>(node, name),
-        _ => None,
-    }
+/// A counter of any service, whatever its types: it opens the service with the type details its
+/// creator stored (as `iox2 service hz` does) and only counts samples, never reading them.
+fn counter_for(node: &Node<ipc::Service>, service: &Found) -> Option<Counter> {
+    // SAFETY: the type details are the service's own, as its creator stored them, so the opened
+    // ports agree with the memory layout in the shared segment; the counter receives samples and
+    // drops them without reading a byte of their payload or header.
+    let builder = unsafe {
+        node.service_builder(&service.name)
+            .publish_subscribe::<[CustomPayloadMarker]>()
+            .user_header::<CustomHeaderMarker>()
+            .__internal_set_payload_type_details(&service.types.payload)
+            .__internal_set_user_header_type_details(&service.types.user_header)
+    };
+    let sub = builder.open().ok()?.subscriber_builder().create().ok()?;
+    Some(counting(move || matches!(sub.receive(), Ok(Some(_)))))
+}
+
+/// The type name iceoryx2 records for `T`.
+fn type_name_of<T: iceoryx2::prelude::ZeroCopySend>() -> String {
+    TypeDetail::new::<T>(TypeVariant::FixedSize)
+        .type_name()
+        .to_string()
 }
 
 /// `predator probe SERVICE`.
-pub fn echo(instance: &Instance, opts: &EchoOptions) -> anyhow::Result<()> {
-    let topic = topic_of(instance.name(), &opts.service)
-        .unwrap_or(&opts.service)
+pub fn echo(instance: &Instance, service: &str, opts: &ProbeArgs) -> anyhow::Result<()> {
+    let topic = topic_of(instance.name(), service)
+        .unwrap_or(service)
         .to_string();
     let name = instance.service_name(&topic)?;
     let node = instance.create_node::<ipc::Service>(&format!("probe-{}", std::process::id()))?;
     let deadline = Instant::now() + opts.wait;
     let type_name = loop {
-        if let Some((_, t, _)) = services(instance)?.into_iter().find(|(n, _, _)| *n == name) {
-            break t;
+        if let Some(found) = services(instance)?.into_iter().find(|f| f.name == name) {
+            break found.type_name();
         }
         if Instant::now() >= deadline {
             let known: Vec<String> = services(instance)?
                 .iter()
-                .filter_map(|(n, _, _)| topic_of(instance.name(), n.as_str()).map(str::to_string))
+                .filter_map(|f| topic_of(instance.name(), f.name.as_str()).map(str::to_string))
                 .collect();
             bail!(
                 "no service `{topic}` in instance `{}` after {:.1} s (services: {})",
@@ -225,22 +259,28 @@ pub fn echo(instance: &Instance, opts: &EchoOptions) -> anyhow::Result<()> {
         }
     };
     let mut printer = Printer::new(&topic, &type_name, opts);
-    match type_name.as_str() {
-        "predator::v1::DvsEvent" => echo_events(&node, &name, opts, &mut printer),
-        "predator::v1::CnnInput" => echo_fixed::<CnnInput>(&node, &name, opts, &mut printer),
-        "predator::v1::CnnOutput" => echo_fixed::<CnnOutput>(&node, &name, opts, &mut printer),
-        "predator::v1::ApsFrame" => echo_fixed::<ApsFrame>(&node, &name, opts, &mut printer),
-        "predator::v1::PreyPosition" => {
-            echo_fixed::<PreyPosition>(&node, &name, opts, &mut printer)
-        }
-        "predator::v1::ControllerState" => {
-            echo_fixed::<ControllerState>(&node, &name, opts, &mut printer)
-        }
-        "predator::v1::NodeStats" => echo_fixed::<NodeStats>(&node, &name, opts, &mut printer),
-        "predator::v1::GroundTruth" => echo_fixed::<GroundTruth>(&node, &name, opts, &mut printer),
-        "predator::v1::EventCredit" => echo_fixed::<EventCredit>(&node, &name, opts, &mut printer),
-        other => bail!("the probe does not know the type `{other}` of `{topic}`"),
+    if type_name == type_name_of::<DvsEvent>() {
+        return echo_events(&node, &name, opts, &mut printer);
     }
+    // Each fixed-size payload the probe can print, named by its type (no hand-typed names).
+    macro_rules! echo_as {
+        ($($t:ty),*) => {$(
+            if type_name == type_name_of::<$t>() {
+                return echo_fixed::<$t>(&node, &name, opts, &mut printer);
+            }
+        )*};
+    }
+    echo_as!(
+        CnnInput,
+        CnnOutput,
+        ApsFrame,
+        PreyPosition,
+        ControllerState,
+        NodeStats,
+        GroundTruth,
+        EventCredit
+    );
+    bail!("the probe does not know the type `{type_name}` of `{topic}`")
 }
 
 struct Printer<'a> {
@@ -255,7 +295,7 @@ struct Printer<'a> {
 }
 
 impl<'a> Printer<'a> {
-    fn new(topic: &'a str, type_name: &'a str, opts: &EchoOptions) -> Self {
+    fn new(topic: &'a str, type_name: &'a str, opts: &ProbeArgs) -> Self {
         Self {
             topic,
             type_name,
@@ -309,7 +349,7 @@ fn event_listener(node: &Node<ipc::Service>, name: &ServiceName) -> Option<Liste
 fn wait_loop(
     node: &Node<ipc::Service>,
     name: &ServiceName,
-    opts: &EchoOptions,
+    opts: &ProbeArgs,
     mut drain: impl FnMut() -> anyhow::Result<bool>,
 ) -> anyhow::Result<()> {
     let listener = event_listener(node, name);
@@ -358,7 +398,7 @@ fn wait_loop(
 fn echo_fixed<T: Payload + Describe>(
     node: &Node<ipc::Service>,
     name: &ServiceName,
-    opts: &EchoOptions,
+    opts: &ProbeArgs,
     printer: &mut Printer<'_>,
 ) -> anyhow::Result<()> {
     let service = node
@@ -391,7 +431,7 @@ fn echo_fixed<T: Payload + Describe>(
 fn echo_events(
     node: &Node<ipc::Service>,
     name: &ServiceName,
-    opts: &EchoOptions,
+    opts: &ProbeArgs,
     printer: &mut Printer<'_>,
 ) -> anyhow::Result<()> {
     let service = node

@@ -12,6 +12,59 @@ use predator_sensor::labels::{write_labels, Label, Target};
 use predator_sensor::recording::Recording;
 use predator_sensor::{SyntheticParams, SyntheticSource};
 use serde::Serialize;
+use std::path::PathBuf;
+
+/// `predator recording ...`.
+#[derive(Debug, clap::Subcommand)]
+pub enum RecordingCommand {
+    /// Format, camera, duration, event/frame/IMU counts, skipped items and the event rate over
+    /// time of a recording (AEDAT 2.0, 3.1 or 4.0).
+    Info {
+        /// The recording.
+        file: PathBuf,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the synthetic scene as an AEDAT 2.0 recording, with its ground truth as a
+    /// TargetLabeler file beside it (`<stem>-targets.txt`), as PRED18 ships its data.
+    Synth {
+        /// The recording to write (e.g. synth.aedat).
+        out: PathBuf,
+        /// Seconds of recording time.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Seed of the scene.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// APS frames per second of recording time (0: events only).
+        #[arg(long, value_name = "HZ", default_value_t = 0.0)]
+        aps_hz: f64,
+    },
+}
+
+impl RecordingCommand {
+    /// Runs the subcommand.
+    pub fn run(self) -> anyhow::Result<()> {
+        match self {
+            Self::Info { file, json } => print_info(&file, json),
+            Self::Synth {
+                out,
+                seconds,
+                seed,
+                aps_hz,
+            } => {
+                if !(seconds.is_finite() && seconds > 0.0) {
+                    anyhow::bail!("--seconds must be positive");
+                }
+                if !(aps_hz.is_finite() && (0.0..=1000.0).contains(&aps_hz)) {
+                    anyhow::bail!("--aps-hz must be in 0..=1000");
+                }
+                synth(&out, seconds, seed, aps_hz)
+            }
+        }
+    }
+}
 
 /// Width of one bin of the event-rate profile, in µs of recording time.
 const RATE_BIN_US: i64 = 100_000;

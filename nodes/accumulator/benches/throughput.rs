@@ -23,6 +23,10 @@ use predator_messages::{CnnInput, DvsEvent};
 use predator_sensor::{SyntheticParams, SyntheticSource};
 use serde_json::{json, Value};
 
+/// The bench's own topic: CNN inputs with the pipeline's settings.
+const BENCH_TOPIC: predator_messages::topic::Topic<CnnInput> =
+    predator_messages::topic::Topic::new("bench/cnn", predator_messages::STAGE_QOS);
+
 /// Sensor time of the benchmark stream, in s.
 const DURATION_S: f64 = 10.0;
 /// Timed runs of each throughput measurement.
@@ -226,10 +230,8 @@ fn latencies(stream: &Stream, params: &AccumulatorParams) -> Vec<Duration> {
             .expect("bench instance");
     let node = predator_runtime::StageNode::<ipc::Service>::new(instance, "accumulator")
         .expect("bench node");
-    let output = node.output::<CnnInput>("bench/cnn").expect("bench output");
-    let reader = node
-        .input::<CnnInput>("bench/cnn", None)
-        .expect("bench reader");
+    let output = node.output(BENCH_TOPIC).expect("bench output");
+    let reader = node.input(BENCH_TOPIC, None).expect("bench reader");
     let origin = predator_messages::Stamp::default();
     let mut samples = Vec::with_capacity(LATENCY_PASSES * stream.events.len() / 5000 + 16);
     for _ in 0..LATENCY_PASSES {
@@ -248,6 +250,7 @@ fn latencies(stream: &Stream, params: &AccumulatorParams) -> Vec<Duration> {
             reader
                 .drain(64, |m| {
                     black_box(m.event_count);
+                    Ok(())
                 })
                 .expect("drain");
         }

@@ -8,7 +8,25 @@ use predator_messages::{
 use crate::aps::{self, ApsError};
 use crate::filter::BackgroundActivityFilter;
 use crate::histogram::DvsHistogram;
-use crate::params::{AccumulatorParams, FrameMode, ParamsError};
+use crate::params::{AccumulatorParams, FrameMode};
+use predator_runtime::ParamError;
+
+/// Why an accumulator cannot be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SetupError {
+    /// A parameter is refused.
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    /// The sensor size (from the data's header) has a zero side.
+    #[error("sensor size {width}x{height}: both must be at least 1")]
+    SensorSize {
+        /// Sensor width in pixels.
+        width: u16,
+        /// Sensor height in pixels.
+        height: u16,
+    },
+}
 
 /// One completed DVS frame, lent to the callback of [`Accumulator::push_events`].
 #[derive(Debug, Clone, Copy)]
@@ -111,10 +129,10 @@ const NO_WINDOW: (i64, i64) = (i64::MAX, i64::MIN);
 
 impl Accumulator {
     /// An accumulator for a `width` x `height` sensor.
-    pub fn new(params: &AccumulatorParams, width: u16, height: u16) -> Result<Self, ParamsError> {
+    pub fn new(params: &AccumulatorParams, width: u16, height: u16) -> Result<Self, SetupError> {
         params.validate()?;
         if width == 0 || height == 0 {
-            return Err(ParamsError::SensorSize { width, height });
+            return Err(SetupError::SensorSize { width, height });
         }
         let side = usize::from(params.side);
         debug_assert!(side <= CNN_MAX_SIDE);

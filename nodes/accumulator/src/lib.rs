@@ -49,7 +49,7 @@
 //! let image = input.image().unwrap();
 //! assert_eq!(image[17 * 36 + 18], 1.0);
 //! assert_eq!(image[0], 127.0 / 255.0); // no events: grey
-//! # Ok::<(), predator_accumulator::ParamsError>(())
+//! # Ok::<(), predator_accumulator::SetupError>(())
 //! ```
 #![warn(missing_docs)]
 
@@ -59,9 +59,9 @@ pub mod filter;
 pub mod histogram;
 pub mod params;
 
-pub use accumulator::{Accumulator, DvsFrame};
+pub use accumulator::{Accumulator, DvsFrame, SetupError};
 pub use aps::{exposure_shift, mirror_horizontal, mirror_label, ApsError};
 pub use filter::{BackgroundActivityFilter, FilterCounts};
 pub use histogram::DvsHistogram;
-pub use params::{AccumulatorParams, FrameMode, Normalization, ParamsError};
+pub use params::{AccumulatorParams, FrameMode, Normalization};
 pub mod node;

@@ -3,10 +3,10 @@
 use std::time::Duration;
 
 use iceoryx2::prelude::ipc;
-use predator_messages::{topic, ApsFrame, CnnInput, EventCredit, Stamp, BATCH_END_OF_STREAM};
-use predator_runtime::{Flow, RuntimeError, StageNode, Wake};
+use predator_messages::{topic, Stamp, BATCH_END_OF_STREAM};
+use predator_runtime::{Flow, RuntimeError, StageNode};
 
-use crate::{Accumulator, AccumulatorParams};
+use crate::{Accumulator, AccumulatorParams, SetupError};
 
 /// Batches taken per wake-up before the loop serves its timers again.
 const MAX_BATCHES_PER_WAKE: usize = 64;
@@ -20,7 +20,7 @@ struct Sized {
 }
 
 impl Sized {
-    fn get(&mut self, width: u16, height: u16) -> Result<&mut Accumulator, crate::ParamsError> {
+    fn get(&mut self, width: u16, height: u16) -> Result<&mut Accumulator, SetupError> {
         let fits = self
             .acc
             .as_ref()
@@ -33,91 +33,80 @@ impl Sized {
     }
 }
 
-/// Runs the accumulator stage with `params_json` (the launcher's `PREDATOR_PARAMS`) until
-/// SIGTERM.
-pub fn run(params_json: &str) -> Result<(), RuntimeError> {
-    let params: AccumulatorParams = serde_json::from_str(params_json)
-        .map_err(|e| RuntimeError::Stage(format!("accumulator params: {e}")))?;
-    params
-        .validate()
-        .map_err(|e| RuntimeError::Stage(e.to_string()))?;
-    let node = StageNode::<ipc::Service>::from_env()?;
+/// Runs the accumulator stage the launcher started until SIGTERM.
+pub fn run() -> Result<(), RuntimeError> {
+    let (node, params) =
+        StageNode::<ipc::Service>::from_launcher::<AccumulatorParams>("accumulator")?;
     let events = node.event_input(topic::DVS_EVENTS, Some(INPUT_DEADLINE))?;
     // APS frames come rarely (or never, from an event-only source): no deadline.
-    let aps = node.input::<ApsFrame>(topic::APS_FRAMES, None)?;
-    let cnn_input = node.output::<CnnInput>(topic::CNN_INPUT)?;
+    let aps = node.input(topic::APS_FRAMES, None)?;
+    let cnn_input = node.output(topic::CNN_INPUT)?;
     // How far this reader has got, for replays paced by the pipeline.
-    let credit = node.control_output::<EventCredit>(topic::DVS_CREDIT)?;
+    let credit = node.control_output(topic::DVS_CREDIT)?;
     let pid = std::process::id();
     let mut sized = Sized { params, acc: None };
 
     node.run(&[&events, &aps], None, |wake| {
-        let mut failure = None;
-        match wake {
-            Wake::Input(0) => {
-                let mut newest: Option<Stamp> = None;
-                events.drain(MAX_BATCHES_PER_WAKE, |header, batch| {
-                    newest = Some(header.stamp);
-                    let acc = match sized.get(header.width, header.height) {
-                        Ok(a) => a,
-                        Err(e) => {
-                            // A malformed header: skip the batch, keep going.
-                            node.counters().rejected();
-                            tracing::warn!(error = %e, seq = header.stamp.seq, "event batch rejected");
-                            return;
-                        }
-                    };
-                    acc.push_events(batch, |frame| {
-                        if failure.is_none() {
-                            let sent = cnn_input.publish(&header.stamp, |out| frame.write_to(out));
-                            failure = sent.err();
-                        }
-                    });
-                    if header.flags & BATCH_END_OF_STREAM != 0 {
-                        tracing::info!("end of stream: the partial histogram is dropped");
-                        acc.reset();
+        if wake.has_data(&events) {
+            let mut newest: Option<Stamp> = None;
+            events.drain(MAX_BATCHES_PER_WAKE, |header, batch| {
+                newest = Some(header.stamp);
+                let acc = match sized.get(header.width, header.height) {
+                    Ok(a) => a,
+                    Err(e) => {
+                        // A malformed header: skip the batch, keep going.
+                        node.counters().rejected();
+                        tracing::warn!(error = %e, seq = header.stamp.seq, "event batch rejected");
+                        return Ok(());
                     }
-                })?;
-                // Credits matter only to a replay paced by the pipeline, which subscribes.
-                if let Some(stamp) = newest.filter(|_| credit.readers() > 0) {
-                    credit.publish(&stamp, |c| {
-                        c.consumed_seq = stamp.seq;
-                        c.reader_pid = pid;
-                        c.reserved = 0;
-                    })?;
+                };
+                let mut sent = Ok(());
+                acc.push_events(batch, |frame| {
+                    if sent.is_ok() {
+                        sent = cnn_input
+                            .publish(&header.stamp, |out| frame.write_to(out))
+                            .map(drop);
+                    }
+                });
+                if header.flags & BATCH_END_OF_STREAM != 0 {
+                    tracing::info!("end of stream: the partial histogram is dropped");
+                    acc.reset();
                 }
-            }
-            Wake::Input(1) => {
-                aps.drain(4, |frame| {
-                    let acc = match sized.get(frame.width, frame.height) {
-                        Ok(a) => a,
-                        Err(e) => {
-                            node.counters().rejected();
-                            tracing::warn!(error = %e, seq = frame.stamp.seq, "APS frame rejected");
-                            return;
-                        }
-                    };
-                    if !acc.aps_wanted() {
-                        node.counters().discarded(1);
-                        return;
-                    }
-                    match cnn_input.try_publish(&frame.stamp, |out| acc.push_aps(frame, out)) {
-                        Ok(Ok(_)) => {}
-                        Ok(Err(e)) => {
-                            // A malformed frame (e.g. larger than a message holds): nothing sent.
-                            node.counters().rejected();
-                            tracing::warn!(error = %e, seq = frame.stamp.seq, "APS frame rejected");
-                        }
-                        Err(e) => failure = Some(e),
-                    }
+                sent
+            })?;
+            // Credits matter only to a replay paced by the pipeline, which subscribes.
+            if let Some(stamp) = newest.filter(|_| credit.readers() > 0) {
+                credit.publish(&stamp, |c| {
+                    c.consumed_seq = stamp.seq;
+                    c.reader_pid = pid;
+                    c.reserved = 0;
                 })?;
             }
-            _ => {}
+        } else if wake.has_data(&aps) {
+            aps.drain(4, |frame| {
+                let acc = match sized.get(frame.width, frame.height) {
+                    Ok(a) => a,
+                    Err(e) => {
+                        node.counters().rejected();
+                        tracing::warn!(error = %e, seq = frame.stamp.seq, "APS frame rejected");
+                        return Ok(());
+                    }
+                };
+                if !acc.aps_wanted() {
+                    node.counters().discarded(1);
+                    return Ok(());
+                }
+                if let Err(e) =
+                    cnn_input.try_publish(&frame.stamp, |out| acc.push_aps(frame, out))?
+                {
+                    // A malformed frame (e.g. larger than a message holds): nothing sent.
+                    node.counters().rejected();
+                    tracing::warn!(error = %e, seq = frame.stamp.seq, "APS frame rejected");
+                }
+                Ok(())
+            })?;
         }
-        match failure {
-            Some(e) => Err(e),
-            None => Ok(Flow::Continue),
-        }
+        Ok(Flow::Continue)
     })?;
     Ok(())
 }

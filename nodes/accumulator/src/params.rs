@@ -1,5 +1,6 @@
 //! The accumulator's parameters and their validation.
 
+use predator_runtime::{Bounds, ParamError, StageParams};
 use serde::{Deserialize, Serialize};
 
 /// The CNN input sides the accumulator makes.
@@ -117,192 +118,48 @@ impl Default for AccumulatorParams {
     }
 }
 
-/// A parameter out of its allowed range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum ParamsError {
-    /// `events_per_frame` out of `min..=max`.
-    #[error("events_per_frame = {value} is out of range {min}..={max}")]
-    EventsPerFrame {
-        /// The value given.
-        value: u32,
-        /// Smallest allowed value.
-        min: u32,
-        /// Largest allowed value.
-        max: u32,
-    },
-    /// `side` not one of `allowed`.
-    #[error("side = {value} is not one of {allowed:?}")]
-    Side {
-        /// The value given.
-        value: u16,
-        /// The allowed values.
-        allowed: &'static [u16],
-    },
-    /// `color_scale` out of `min..=max`.
-    #[error("color_scale = {value} is out of range {min}..={max}")]
-    ColorScale {
-        /// The value given.
-        value: u32,
-        /// Smallest allowed value.
-        min: u32,
-        /// Largest allowed value.
-        max: u32,
-    },
-    /// `frame_period_ms` not finite or out of `min_ms..=max_ms`.
-    #[error("frame_period_ms = {value_ms} is not a number in {min_ms}..={max_ms}")]
-    FramePeriod {
-        /// The value given, in ms.
-        value_ms: f64,
-        /// Smallest allowed value, in ms.
-        min_ms: f64,
-        /// Largest allowed value, in ms.
-        max_ms: f64,
-    },
-    /// `filter_dt_ms` not finite or out of `min_ms..=max_ms`.
-    #[error("filter_dt_ms = {value_ms} is not a number in {min_ms}..={max_ms}")]
-    FilterDt {
-        /// The value given, in ms.
-        value_ms: f64,
-        /// Smallest allowed value, in ms.
-        min_ms: f64,
-        /// Largest allowed value, in ms.
-        max_ms: f64,
-    },
-    /// `filter_subsample_shift` above `max`.
-    #[error("filter_subsample_shift = {value} is out of range 0..={max}")]
-    FilterSubsampleShift {
-        /// The value given, in bits.
-        value: u8,
-        /// Largest allowed value, in bits.
-        max: u8,
-    },
-    /// `min_frame_interval_ms` not finite or out of `min_ms..=max_ms`.
-    #[error("min_frame_interval_ms = {value_ms} is not a number in {min_ms}..={max_ms}")]
-    MinFrameInterval {
-        /// The value given, in ms.
-        value_ms: f64,
-        /// Smallest allowed value, in ms.
-        min_ms: f64,
-        /// Largest allowed value, in ms.
-        max_ms: f64,
-    },
-    /// `aps_min_event_rate_hz` not finite or negative.
-    #[error("aps_min_event_rate_hz = {value_hz} must be a finite number of events per second, at least 0")]
-    ApsMinEventRate {
-        /// The value given, in Hz.
-        value_hz: f64,
-    },
-    /// `aps_rate_window_ms` not finite or out of `min_ms..=max_ms`.
-    #[error("aps_rate_window_ms = {value_ms} is not a number in {min_ms}..={max_ms}")]
-    ApsRateWindow {
-        /// The value given, in ms.
-        value_ms: f64,
-        /// Smallest allowed value, in ms.
-        min_ms: f64,
-        /// Largest allowed value, in ms.
-        max_ms: f64,
-    },
-    /// The sensor size given to the accumulator has a zero side.
-    #[error("sensor size {width}x{height}: both must be at least 1")]
-    SensorSize {
-        /// Sensor width in pixels.
-        width: u16,
-        /// Sensor height in pixels.
-        height: u16,
-    },
-}
-
-impl ParamsError {
-    /// The name of the parameter at fault, as it is spelled in a configuration file
-    /// (`"sensor_size"` for [`ParamsError::SensorSize`]).
-    pub fn parameter(&self) -> &'static str {
-        match self {
-            Self::EventsPerFrame { .. } => "events_per_frame",
-            Self::Side { .. } => "side",
-            Self::ColorScale { .. } => "color_scale",
-            Self::FramePeriod { .. } => "frame_period_ms",
-            Self::FilterDt { .. } => "filter_dt_ms",
-            Self::FilterSubsampleShift { .. } => "filter_subsample_shift",
-            Self::MinFrameInterval { .. } => "min_frame_interval_ms",
-            Self::ApsMinEventRate { .. } => "aps_min_event_rate_hz",
-            Self::ApsRateWindow { .. } => "aps_rate_window_ms",
-            Self::SensorSize { .. } => "sensor_size",
-        }
-    }
-}
-
 /// `ms` in whole µs, rounded to nearest; only for values [`AccumulatorParams::validate`] accepted.
 pub(crate) fn ms_to_us(ms: f64) -> i64 {
     (ms * 1000.0).round() as i64
 }
 
-fn time_in_range(value: f64, min: f64) -> bool {
-    // `contains` is false for NaN.
-    (min..=MAX_TIME_MS).contains(&value)
-}
-
 impl AccumulatorParams {
     /// Checks every parameter; the first one out of range is reported.
-    pub fn validate(&self) -> Result<(), ParamsError> {
-        if !(1..=MAX_EVENTS_PER_FRAME).contains(&self.events_per_frame) {
-            return Err(ParamsError::EventsPerFrame {
-                value: self.events_per_frame,
-                min: 1,
-                max: MAX_EVENTS_PER_FRAME,
-            });
-        }
-        if !ALLOWED_SIDES.contains(&self.side) {
-            return Err(ParamsError::Side {
-                value: self.side,
-                allowed: &ALLOWED_SIDES,
-            });
-        }
-        if !(1..=MAX_COLOR_SCALE).contains(&self.color_scale) {
-            return Err(ParamsError::ColorScale {
-                value: self.color_scale,
-                min: 1,
-                max: MAX_COLOR_SCALE,
-            });
-        }
-        if !time_in_range(self.frame_period_ms, MIN_TIME_MS) {
-            return Err(ParamsError::FramePeriod {
-                value_ms: self.frame_period_ms,
-                min_ms: MIN_TIME_MS,
-                max_ms: MAX_TIME_MS,
-            });
-        }
-        if !time_in_range(self.filter_dt_ms, MIN_TIME_MS) {
-            return Err(ParamsError::FilterDt {
-                value_ms: self.filter_dt_ms,
-                min_ms: MIN_TIME_MS,
-                max_ms: MAX_TIME_MS,
-            });
-        }
-        if self.filter_subsample_shift > MAX_SUBSAMPLE_SHIFT {
-            return Err(ParamsError::FilterSubsampleShift {
-                value: self.filter_subsample_shift,
-                max: MAX_SUBSAMPLE_SHIFT,
-            });
-        }
-        if !time_in_range(self.min_frame_interval_ms, 0.0) {
-            return Err(ParamsError::MinFrameInterval {
-                value_ms: self.min_frame_interval_ms,
-                min_ms: 0.0,
-                max_ms: MAX_TIME_MS,
-            });
-        }
-        if !(self.aps_min_event_rate_hz.is_finite() && self.aps_min_event_rate_hz >= 0.0) {
-            return Err(ParamsError::ApsMinEventRate {
-                value_hz: self.aps_min_event_rate_hz,
-            });
-        }
-        if !time_in_range(self.aps_rate_window_ms, MIN_TIME_MS) {
-            return Err(ParamsError::ApsRateWindow {
-                value_ms: self.aps_rate_window_ms,
-                min_ms: MIN_TIME_MS,
-                max_ms: MAX_TIME_MS,
-            });
+    pub fn validate(&self) -> Result<(), ParamError> {
+        ParamError::check(
+            "events_per_frame",
+            f64::from(self.events_per_frame),
+            Bounds::closed(1.0, f64::from(MAX_EVENTS_PER_FRAME)),
+        )?;
+        ParamError::check_one_of("side", self.side, &ALLOWED_SIDES)?;
+        let time = Bounds::closed(MIN_TIME_MS, MAX_TIME_MS);
+        let checks = [
+            (
+                "color_scale",
+                f64::from(self.color_scale),
+                Bounds::closed(1.0, f64::from(MAX_COLOR_SCALE)),
+            ),
+            ("frame_period_ms", self.frame_period_ms, time),
+            ("filter_dt_ms", self.filter_dt_ms, time),
+            (
+                "filter_subsample_shift",
+                f64::from(self.filter_subsample_shift),
+                Bounds::closed(0.0, f64::from(MAX_SUBSAMPLE_SHIFT)),
+            ),
+            (
+                "min_frame_interval_ms",
+                self.min_frame_interval_ms,
+                Bounds::closed(0.0, MAX_TIME_MS),
+            ),
+            (
+                "aps_min_event_rate_hz",
+                self.aps_min_event_rate_hz,
+                Bounds::at_least(0.0),
+            ),
+            ("aps_rate_window_ms", self.aps_rate_window_ms, time),
+        ];
+        for (parameter, value, bounds) in checks {
+            ParamError::check(parameter, value, bounds)?;
         }
         Ok(())
     }
@@ -320,6 +177,12 @@ impl AccumulatorParams {
     /// `min_frame_interval_ms` in whole µs.
     pub fn min_frame_interval_us(&self) -> i64 {
         ms_to_us(self.min_frame_interval_ms)
+    }
+}
+
+impl StageParams for AccumulatorParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        AccumulatorParams::validate(self)
     }
 }
 
@@ -341,7 +204,7 @@ mod tests {
         assert_eq!(p.filter_subsample_shift, 0);
         assert!(p.filter_let_first_event_through);
         assert_eq!(p.min_frame_interval_ms, 0.0);
-        assert_eq!(p.validate(), Ok(()));
+        p.validate().unwrap();
         assert_eq!(p.filter_dt_us(), 10_000);
         assert_eq!(p.frame_period_us(), 33_000);
         assert_eq!(p.min_frame_interval_us(), 0);
@@ -354,88 +217,101 @@ mod tests {
                 side,
                 ..Default::default()
             };
-            assert_eq!(p.validate(), Ok(()), "side {side}");
+            p.validate().unwrap_or_else(|e| panic!("side {side}: {e}"));
         }
-    }
-
-    fn err(p: AccumulatorParams) -> ParamsError {
-        p.validate().expect_err("must be rejected")
     }
 
     #[test]
-    fn each_bad_parameter_has_its_own_error() {
-        let d = AccumulatorParams::default;
-        let e = err(AccumulatorParams {
-            events_per_frame: 0,
-            ..d()
-        });
-        assert_eq!(
-            e,
-            ParamsError::EventsPerFrame {
-                value: 0,
-                min: 1,
-                max: u32::MAX - 1
-            }
-        );
-        assert_eq!(e.parameter(), "events_per_frame");
-        assert!(matches!(
-            err(AccumulatorParams {
-                events_per_frame: u32::MAX,
-                ..d()
-            }),
-            ParamsError::EventsPerFrame { .. }
-        ));
-        let e = err(AccumulatorParams { side: 35, ..d() });
-        assert_eq!(
-            e,
-            ParamsError::Side {
-                value: 35,
-                allowed: &[36, 54, 72]
-            }
-        );
-        assert_eq!(e.parameter(), "side");
-        assert!(e.to_string().contains("side = 35"), "{e}");
-        assert_eq!(
-            err(AccumulatorParams {
-                color_scale: 0,
-                ..d()
-            })
-            .parameter(),
-            "color_scale"
-        );
-        assert_eq!(
-            err(AccumulatorParams {
-                color_scale: u32::MAX,
-                ..d()
-            })
-            .parameter(),
-            "color_scale"
-        );
-        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 0.0001] {
-            let e = err(AccumulatorParams {
-                frame_period_ms: bad,
-                ..d()
-            });
-            assert!(matches!(e, ParamsError::FramePeriod { .. }), "{bad}: {e}");
-            let e = err(AccumulatorParams {
-                filter_dt_ms: bad,
-                ..d()
-            });
-            assert!(matches!(e, ParamsError::FilterDt { .. }), "{bad}: {e}");
-            assert_eq!(e.parameter(), "filter_dt_ms");
+    fn each_bad_parameter_is_named_with_its_value_and_what_is_allowed() {
+        type Set = fn(&mut AccumulatorParams);
+        let table: [(&str, Set, &str); 16] = [
+            (
+                "events_per_frame",
+                |p| p.events_per_frame = 0,
+                "events_per_frame = 0 is not a number in [1, 4294967294]",
+            ),
+            (
+                "events_per_frame",
+                |p| p.events_per_frame = u32::MAX,
+                "events_per_frame = 4294967295 is not a number in [1, 4294967294]",
+            ),
+            (
+                "side",
+                |p| p.side = 35,
+                "side = 35 is not one of 36, 54, 72",
+            ),
+            (
+                "color_scale",
+                |p| p.color_scale = 0,
+                "color_scale = 0 is not a number in [1, 2147483647]",
+            ),
+            (
+                "color_scale",
+                |p| p.color_scale = u32::MAX,
+                "color_scale = 4294967295 is not a number in [1, 2147483647]",
+            ),
+            (
+                "frame_period_ms",
+                |p| p.frame_period_ms = 0.0,
+                "frame_period_ms = 0 is not a number in [0.001, 86400000]",
+            ),
+            (
+                "frame_period_ms",
+                |p| p.frame_period_ms = f64::NAN,
+                "frame_period_ms = NaN is not a number in [0.001, 86400000]",
+            ),
+            (
+                "filter_dt_ms",
+                |p| p.filter_dt_ms = 0.0001,
+                "filter_dt_ms = 0.0001 is not a number in [0.001, 86400000]",
+            ),
+            (
+                "filter_dt_ms",
+                |p| p.filter_dt_ms = f64::INFINITY,
+                "filter_dt_ms = inf is not a number in [0.001, 86400000]",
+            ),
+            (
+                "filter_subsample_shift",
+                |p| p.filter_subsample_shift = 5,
+                "filter_subsample_shift = 5 is not a number in [0, 4]",
+            ),
+            (
+                "min_frame_interval_ms",
+                |p| p.min_frame_interval_ms = -0.5,
+                "min_frame_interval_ms = -0.5 is not a number in [0, 86400000]",
+            ),
+            (
+                "min_frame_interval_ms",
+                |p| p.min_frame_interval_ms = f64::NAN,
+                "min_frame_interval_ms = NaN is not a number in [0, 86400000]",
+            ),
+            (
+                "aps_min_event_rate_hz",
+                |p| p.aps_min_event_rate_hz = -1.0,
+                "aps_min_event_rate_hz = -1 is not a number in [0, finite)",
+            ),
+            (
+                "aps_min_event_rate_hz",
+                |p| p.aps_min_event_rate_hz = f64::INFINITY,
+                "aps_min_event_rate_hz = inf is not a number in [0, finite)",
+            ),
+            (
+                "aps_rate_window_ms",
+                |p| p.aps_rate_window_ms = 0.0,
+                "aps_rate_window_ms = 0 is not a number in [0.001, 86400000]",
+            ),
+            (
+                "aps_rate_window_ms",
+                |p| p.aps_rate_window_ms = 1e9,
+                "aps_rate_window_ms = 1000000000 is not a number in [0.001, 86400000]",
+            ),
+        ];
+        for (parameter, set, text) in table {
+            let mut p = AccumulatorParams::default();
+            set(&mut p);
+            let e = p.validate().expect_err(text);
+            assert_eq!((e.parameter(), e.to_string().as_str()), (parameter, text));
         }
-        for bad in [-0.5, f64::NAN, f64::INFINITY] {
-            let e = err(AccumulatorParams {
-                min_frame_interval_ms: bad,
-                ..d()
-            });
-            assert!(matches!(e, ParamsError::MinFrameInterval { .. }), "{bad}");
-        }
-        let e = err(AccumulatorParams {
-            filter_subsample_shift: 5,
-            ..d()
-        });
-        assert_eq!(e, ParamsError::FilterSubsampleShift { value: 5, max: 4 });
     }
 
     #[test]

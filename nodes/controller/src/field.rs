@@ -16,7 +16,7 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, check_order, Bounds, ParamsError, Relation};
+use predator_runtime::{Bounds, ParamError, Relation};
 
 /// Largest radius parameter in metres (far beyond any laser the robot carries).
 pub const MAX_RADIUS_M: f64 = 100.0;
@@ -70,31 +70,31 @@ impl Default for FieldParams {
 
 impl FieldParams {
     /// Checks every parameter; the first one out of range is reported.
-    pub fn validate(&self) -> Result<(), ParamsError> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         let radius = Bounds::positive(MAX_RADIUS_M);
-        check("safety_radius_m", self.safety_radius_m, radius)?;
-        check("soft_radius_m", self.soft_radius_m, radius)?;
-        check_order(
+        ParamError::check("safety_radius_m", self.safety_radius_m, radius)?;
+        ParamError::check("soft_radius_m", self.soft_radius_m, radius)?;
+        ParamError::check_order(
             "soft_radius_m",
             self.soft_radius_m,
             Relation::Above,
             "safety_radius_m",
             self.safety_radius_m,
         )?;
-        check("influence_radius_m", self.influence_radius_m, radius)?;
-        check_order(
+        ParamError::check("influence_radius_m", self.influence_radius_m, radius)?;
+        ParamError::check_order(
             "influence_radius_m",
             self.influence_radius_m,
             Relation::AtLeast,
             "soft_radius_m",
             self.soft_radius_m,
         )?;
-        check(
+        ParamError::check(
             "repulsion_gain",
             self.repulsion_gain,
             Bounds::positive(MAX_REPULSION_GAIN),
         )?;
-        check(
+        ParamError::check(
             "min_speed_scale",
             self.min_speed_scale,
             Bounds::closed(0.0, 1.0),

@@ -28,8 +28,8 @@ use predator_messages::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, check_order, Bounds, ParamsError, Relation};
 use crate::field::{repulsion, wrap_angle, FieldParams, Repulsion, ScanView, Zone};
+use predator_runtime::{Bounds, ParamError, Relation};
 
 /// Largest forward speed of the robot in m/s (the Summit XL's limit as this project takes it);
 /// `max_linear_mps` may not exceed it.
@@ -144,24 +144,24 @@ impl Default for FsmParams {
 
 impl FsmParams {
     /// Checks every parameter; the first one out of range is reported.
-    pub fn validate(&self) -> Result<(), ParamsError> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         let angular = Bounds::positive(ROBOT_MAX_ANGULAR_RADPS);
         let linear = Bounds::closed(0.0, ROBOT_MAX_LINEAR_MPS);
         let time = Bounds::closed(0.0, MAX_TIME_S);
         let weight = Bounds::closed(0.0, MAX_GAIN);
-        check(
+        ParamError::check(
             "max_linear_mps",
             self.max_linear_mps,
             Bounds::positive(ROBOT_MAX_LINEAR_MPS),
         )?;
-        check("max_angular_radps", self.max_angular_radps, angular)?;
+        ParamError::check("max_angular_radps", self.max_angular_radps, angular)?;
         for (name, value) in [
             ("approach_angular_radps", self.approach_angular_radps),
             ("search_angular_radps", self.search_angular_radps),
             ("avoid_angular_radps", self.avoid_angular_radps),
         ] {
-            check(name, value, angular)?;
-            check_order(
+            ParamError::check(name, value, angular)?;
+            ParamError::check_order(
                 name,
                 value,
                 Relation::AtMost,
@@ -173,8 +173,8 @@ impl FsmParams {
             ("wander_linear_mps", self.wander_linear_mps),
             ("avoid_escape_linear_mps", self.avoid_escape_linear_mps),
         ] {
-            check(name, value, linear)?;
-            check_order(
+            ParamError::check(name, value, linear)?;
+            ParamError::check_order(
                 name,
                 value,
                 Relation::AtMost,
@@ -182,36 +182,36 @@ impl FsmParams {
                 self.max_linear_mps,
             )?;
         }
-        check(
+        ParamError::check(
             "goal_distance_m",
             self.goal_distance_m,
             Bounds::positive(100.0),
         )?;
-        check(
+        ParamError::check(
             "approach_distance_gain_per_s",
             self.approach_distance_gain_per_s,
             Bounds::positive(100.0),
         )?;
-        check("approach_field_weight", self.approach_field_weight, weight)?;
-        check("goal_timeout_s", self.goal_timeout_s, time)?;
-        check(
+        ParamError::check("approach_field_weight", self.approach_field_weight, weight)?;
+        ParamError::check("goal_timeout_s", self.goal_timeout_s, time)?;
+        ParamError::check(
             "search_turn_rad",
             self.search_turn_rad,
             Bounds::closed(0.0, 100.0),
         )?;
-        check("search_time_s", self.search_time_s, time)?;
-        check("field_weight", self.field_weight, weight)?;
-        check(
+        ParamError::check("search_time_s", self.search_time_s, time)?;
+        ParamError::check("field_weight", self.field_weight, weight)?;
+        ParamError::check(
             "heading_gain_per_s",
             self.heading_gain_per_s,
             Bounds::closed(0.0, 100.0),
         )?;
-        check(
+        ParamError::check(
             "avoid_release_margin_m",
             self.avoid_release_margin_m,
             Bounds::closed(0.0, 100.0),
         )?;
-        check(
+        ParamError::check(
             "avoid_aligned_rad",
             self.avoid_aligned_rad,
             Bounds::closed(0.0, PI),
@@ -243,14 +243,14 @@ impl Default for SafetyParams {
 
 impl SafetyParams {
     /// Checks every parameter; the first one out of range is reported.
-    pub fn validate(&self) -> Result<(), ParamsError> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         let deadline = Bounds::positive(MAX_DEADLINE_MS);
-        check(
+        ParamError::check(
             "perception_deadline_ms",
             self.perception_deadline_ms,
             deadline,
         )?;
-        check("scan_deadline_ms", self.scan_deadline_ms, deadline)?;
+        ParamError::check("scan_deadline_ms", self.scan_deadline_ms, deadline)?;
         Ok(())
     }
 }
@@ -408,7 +408,7 @@ impl Controller {
         fsm: &FsmParams,
         field: &FieldParams,
         safety: &SafetyParams,
-    ) -> Result<Controller, ParamsError> {
+    ) -> Result<Controller, ParamError> {
         fsm.validate()?;
         field.validate()?;
         safety.validate()?;

@@ -4,8 +4,8 @@
 use std::time::Duration;
 
 use iceoryx2::prelude::ipc;
-use predator_messages::{topic, ControllerState, PreyPosition, Stamp};
-use predator_runtime::{clock, Flow, RuntimeError, StageNode, Wake};
+use predator_messages::{topic, ControllerState, Stamp};
+use predator_runtime::{clock, Flow, RuntimeError, StageNode};
 
 use crate::fsm::{Command, Controller, Inputs, Prey, StopReason};
 use crate::params::ControllerParams;
@@ -53,22 +53,16 @@ fn stop_code(reason: StopReason) -> u8 {
     }
 }
 
-/// Runs the controller stage with `params_json` (the launcher's `PREDATOR_PARAMS`) until
-/// SIGTERM; the last command it sends is zero velocity.
-pub fn run(params_json: &str) -> Result<(), RuntimeError> {
-    let params: ControllerParams = serde_json::from_str(params_json)
-        .map_err(|e| RuntimeError::Stage(format!("controller params: {e}")))?;
-    params
-        .validate()
-        .map_err(|e| RuntimeError::Stage(e.to_string()))?;
-    let mut controller = Controller::new(&params.fsm, &params.field, &params.safety)
-        .map_err(|e| RuntimeError::Stage(e.to_string()))?;
-    let node = StageNode::<ipc::Service>::from_env()?;
+/// Runs the controller stage the launcher started until SIGTERM; the last command it sends is
+/// zero velocity.
+pub fn run() -> Result<(), RuntimeError> {
+    let (node, params) =
+        StageNode::<ipc::Service>::from_launcher::<ControllerParams>("controller")?;
+    let mut controller = Controller::new(&params.fsm, &params.field, &params.safety)?;
     // No deadline here: the controller judges freshness itself, by the data's origin time.
-    let positions = node.input::<PreyPosition>(topic::PREY_POSITION, None)?;
-    let state_out = node.output::<ControllerState>(topic::CONTROLLER_STATE)?;
-    let link = ControllerLink::connect(&params.ros2)
-        .map_err(|e| RuntimeError::Stage(format!("ROS 2: {e}")))?;
+    let positions = node.input(topic::PREY_POSITION, None)?;
+    let state_out = node.output(topic::CONTROLLER_STATE)?;
+    let link = ControllerLink::connect(&params.ros2).map_err(RuntimeError::stage)?;
     let keepalive_ns = (params.cmd_keepalive_ms * 1e6) as u64;
     let mut world = World::default();
 
@@ -78,10 +72,11 @@ pub fn run(params_json: &str) -> Result<(), RuntimeError> {
         Some(Duration::from_secs_f64(params.tick_ms / 1000.0)),
         |wake| {
             let mut fresh = false;
-            if wake == Wake::Input(0) {
+            if wake.has_data(&positions) {
                 positions.drain(MAX_POSITIONS_PER_WAKE, |p| {
                     world.prey = Some((Prey::from_position(p), p.stamp));
                     fresh = true;
+                    Ok(())
                 })?;
             }
             let now = clock::now_host_ns();

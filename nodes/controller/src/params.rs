@@ -4,10 +4,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, check_order, Bounds, ParamsError, Relation};
+use predator_runtime::{Bounds, ParamError, Relation, StageParams};
+
 use crate::field::FieldParams;
 use crate::fsm::{FsmParams, SafetyParams};
-use crate::ros::{Ros2Params, RosError};
+use crate::ros::Ros2Params;
 
 /// Parameters of the controller stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -44,65 +45,36 @@ impl Default for ControllerParams {
     }
 }
 
-/// A parameter of the controller stage out of range.
-#[derive(Debug, thiserror::Error)]
-#[error("{message}")]
-pub struct ControllerParamsError {
-    /// The parameter as spelled in a config, dotted for a nested table (`field.soft_radius_m`).
-    pub parameter: String,
-    /// What is wrong, naming the parameter as `parameter` does.
-    pub message: String,
-}
-
-impl ControllerParamsError {
-    /// The parameter at fault, dotted (`ros2.domain_id`).
-    pub fn parameter(&self) -> &str {
-        &self.parameter
-    }
-}
-
-/// `e`, a parameter of the group `group` (empty for the top level), with its dotted name.
-fn in_group(group: &'static str) -> impl Fn(ParamsError) -> ControllerParamsError {
-    move |e| {
-        let dot = if group.is_empty() { "" } else { "." };
-        ControllerParamsError {
-            parameter: format!("{group}{dot}{}", e.parameter()),
-            message: format!("{group}{dot}{e}"),
-        }
-    }
-}
-
 impl ControllerParams {
-    /// Checks every parameter (the ROS 2 domain from `ROS_DOMAIN_ID` is checked at start).
-    pub fn validate(&self) -> Result<(), ControllerParamsError> {
-        check("tick_ms", self.tick_ms, Bounds::closed(1.0, 100.0)).map_err(in_group(""))?;
-        check(
+    /// Checks every parameter (the ROS 2 domain from `ROS_DOMAIN_ID` is checked at start);
+    /// a parameter of a group is named dotted (`field.soft_radius_m`).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        ParamError::check("tick_ms", self.tick_ms, Bounds::closed(1.0, 100.0))?;
+        ParamError::check(
             "cmd_keepalive_ms",
             self.cmd_keepalive_ms,
             Bounds::closed(10.0, 1000.0),
-        )
-        .map_err(in_group(""))?;
-        self.fsm.validate().map_err(in_group("fsm"))?;
-        self.field.validate().map_err(in_group("field"))?;
-        self.safety.validate().map_err(in_group("safety"))?;
+        )?;
+        self.fsm.validate().map_err(|e| e.nested("fsm"))?;
+        self.field.validate().map_err(|e| e.nested("field"))?;
+        self.safety.validate().map_err(|e| e.nested("safety"))?;
         // Across the groups: a prey caught inside the hard zone would be avoided first.
         if self.fsm.analog {
-            check_order(
-                "goal_distance_m",
+            ParamError::check_order(
+                "fsm.goal_distance_m",
                 self.fsm.goal_distance_m,
                 Relation::Above,
                 "field.safety_radius_m",
                 self.field.safety_radius_m,
-            )
-            .map_err(in_group("fsm"))?;
+            )?;
         }
-        self.ros2
-            .validate()
-            .map_err(|e: RosError| ControllerParamsError {
-                parameter: format!("ros2.{}", e.parameter().unwrap_or("domain_id")),
-                message: e.to_string(),
-            })?;
-        Ok(())
+        self.ros2.validate().map_err(|e| e.nested("ros2"))
+    }
+}
+
+impl StageParams for ControllerParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        ControllerParams::validate(self)
     }
 }
 

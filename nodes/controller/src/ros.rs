@@ -9,6 +9,7 @@ use std::cell::Cell;
 use std::net::{IpAddr, Ipv4Addr};
 use std::thread::JoinHandle;
 
+use predator_runtime::{Bounds, ParamError};
 use ros2_client::dds::rustdds::{mio1, DomainParticipantBuilder};
 use ros2_client::{
     qos::{Durability, History, WhenFull},
@@ -289,6 +290,9 @@ impl Default for Ros2Params {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RosError {
+    /// A parameter of the ROS 2 side is refused.
+    #[error(transparent)]
+    Params(#[from] ParamError),
     /// A domain id out of range, from the config or from `ROS_DOMAIN_ID`.
     #[error("{origin}: domain id {value} is not in 0..={MAX_DOMAIN_ID}")]
     DomainId {
@@ -376,11 +380,25 @@ impl Ros2Params {
 
     /// Checks every value without touching the network (the domain id from `ROS_DOMAIN_ID` is
     /// checked when the node starts, in its own environment).
-    pub fn validate(&self) -> Result<(), RosError> {
-        self.resolve_domain_id(None)?;
-        self.node_name()?;
+    pub fn validate(&self) -> Result<(), ParamError> {
+        if let Some(d) = self.domain_id {
+            ParamError::check(
+                "domain_id",
+                f64::from(d),
+                Bounds::closed(0.0, f64::from(MAX_DOMAIN_ID)),
+            )?;
+        }
+        let refused = |e: RosError| match e {
+            RosError::Name {
+                parameter,
+                value,
+                message,
+            } => ParamError::unusable(parameter, format!("{value:?}"), message),
+            other => ParamError::unusable("node_name", &self.node_name, other),
+        };
+        self.node_name().map_err(refused)?;
         for (parameter, topic) in self.topics() {
-            topic_name(parameter, &self.namespace, topic)?;
+            topic_name(parameter, &self.namespace, topic).map_err(refused)?;
         }
         Ok(())
     }
@@ -835,7 +853,7 @@ mod tests {
         p.domain_id = Some(5);
         assert_eq!(p.resolve_domain_id(Some("17")).unwrap(), 5);
         p.domain_id = Some(233);
-        assert_eq!(p.validate().unwrap_err().parameter(), Some("domain_id"));
+        assert_eq!(p.validate().unwrap_err().parameter(), "domain_id");
     }
 
     #[test]
@@ -860,16 +878,16 @@ mod tests {
             namespace: "robot".into(),
             ..Default::default()
         };
-        assert_eq!(p.validate().unwrap_err().parameter(), Some("namespace"));
+        assert_eq!(p.validate().unwrap_err().parameter(), "namespace");
         let p = Ros2Params {
             node_name: "9lives".into(),
             ..Default::default()
         };
-        assert_eq!(p.validate().unwrap_err().parameter(), Some("node_name"));
+        assert_eq!(p.validate().unwrap_err().parameter(), "node_name");
         let p = Ros2Params {
             scan_topic: "".into(),
             ..Default::default()
         };
-        assert_eq!(p.validate().unwrap_err().parameter(), Some("scan_topic"));
+        assert_eq!(p.validate().unwrap_err().parameter(), "scan_topic");
     }
 }

@@ -8,7 +8,8 @@ use crate::analog::{bearing_deg, Analog, STRAIGHT_AHEAD_DEG};
 use crate::constraints::{Constraints, Rules};
 use crate::decision::{raw_decision, LeakyFilter};
 use crate::lowpass::LowPass;
-use crate::params::{ExtractorParams, ParamsError};
+use crate::params::ExtractorParams;
+use predator_runtime::ParamError;
 
 /// A CNN output that is not a set of probabilities.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -115,11 +116,13 @@ pub struct Extractor {
     angle: LowPass,
     distance: LowPass,
     last_published: Option<Published>,
+    /// Sensor time of the newest accepted output.
+    last_origin_t_us: Option<i64>,
 }
 
 impl Extractor {
     /// An extractor in its start state, after checking `params`.
-    pub fn new(params: &ExtractorParams) -> Result<Extractor, ParamsError> {
+    pub fn new(params: &ExtractorParams) -> Result<Extractor, ParamError> {
         params.validate()?;
         let rules = Rules {
             center_none: params.constrain_center_none,
@@ -136,6 +139,7 @@ impl Extractor {
             angle: LowPass::new(params.angle_tau_us(), gap_us),
             distance: LowPass::new(params.distance_tau_us(), gap_us),
             last_published: None,
+            last_origin_t_us: None,
         })
     }
 
@@ -144,7 +148,7 @@ impl Extractor {
         &self.params
     }
 
-    /// Back to the start state (used when sensor time goes backwards): leaky
+    /// Back to the start state (as when sensor time goes backwards): leaky
     /// states at 0.5, no previous decision, empty filters, nothing published yet.
     pub fn reset(&mut self) {
         self.leaky.reset();
@@ -152,11 +156,16 @@ impl Extractor {
         self.angle.reset();
         self.distance.reset();
         self.last_published = None;
+        self.last_origin_t_us = None;
     }
 
     /// One CNN output in. `Ok(Some(position))` to publish; `Ok(None)` when
     /// `publish_on_change_only` suppresses it; `Err` for a malformed output (any probability
     /// non-finite or outside `0..=1`), which leaves the state untouched.
+    ///
+    /// Sensor time going backwards (`origin_t_us` below the previous accepted output's) is a new
+    /// recording (a loop, a restarted source): the extractor [resets](Self::reset) first, so
+    /// the decision history of the old one cannot constrain the new one.
     ///
     /// The position's `stamp` is left at [`Stamp::default`] for the publisher to write;
     /// `cnn_seq` is `output.stamp.seq`.
@@ -172,12 +181,17 @@ impl Extractor {
     ) -> Result<Option<PreyPosition>, InputError> {
         let o = &output.probabilities;
         check(o)?;
+        let t_us = output.stamp.origin_t_us;
+        if self.last_origin_t_us.is_some_and(|last| t_us < last) {
+            tracing::info!("sensor time went backwards: extractor state reset");
+            self.reset();
+        }
+        self.last_origin_t_us = Some(t_us);
         let p = &self.params;
         let analog = Analog::of(o, p.r, p.kappa);
         let raw = raw_decision(o);
         let decision = self.constraints.apply(self.leaky.update(raw));
 
-        let t_us = output.stamp.origin_t_us;
         let has_distance = !raw.is_none();
         let (angle, distance) = if has_distance {
             // A convex combination of in-range values stays in range; the clamps only absorb

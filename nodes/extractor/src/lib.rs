@@ -49,5 +49,5 @@ pub use constraints::{Constraints, Rules};
 pub use decision::{argmax, Decision, LeakyFilter, Side, Size};
 pub use extractor::{quantize_angle, quantize_distance, Extractor, InputError};
 pub use lowpass::LowPass;
-pub use params::{ExtractorParams, ParamsError};
+pub use params::ExtractorParams;
 pub mod node;

@@ -1,5 +1,6 @@
 //! The extractor's parameters and their validation.
 
+use predator_runtime::{Bounds, ParamError, StageParams};
 use serde::{Deserialize, Serialize};
 
 /// Smallest `r` and `kappa`: below it the analog values leave any useful scale (and `kappa`
@@ -111,114 +112,6 @@ impl Default for ExtractorParams {
     }
 }
 
-/// A parameter out of its allowed range (NaN is out of every range).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum ParamsError {
-    /// `r` out of `min..=max`.
-    #[error("r = {value} is not a number in {min}..={max}")]
-    R {
-        /// The value given.
-        value: f64,
-        /// Smallest allowed value.
-        min: f64,
-        /// Largest allowed value.
-        max: f64,
-    },
-    /// `kappa` out of `min..=max`.
-    #[error("kappa = {value} is not a number in {min}..={max} (1/m)")]
-    Kappa {
-        /// The value given, in 1/m.
-        value: f64,
-        /// Smallest allowed value, in 1/m.
-        min: f64,
-        /// Largest allowed value, in 1/m.
-        max: f64,
-    },
-    /// `leaky_step` not in `(0, 1]`.
-    #[error("leaky_step = {value} is not a number in (0, 1]")]
-    LeakyStep {
-        /// The value given.
-        value: f64,
-    },
-    /// `angle_tau_ms` out of `0..=max_ms`.
-    #[error("angle_tau_ms = {value_ms} is not a number in 0..={max_ms}")]
-    AngleTau {
-        /// The value given, in ms.
-        value_ms: f64,
-        /// Largest allowed value, in ms.
-        max_ms: f64,
-    },
-    /// `distance_tau_ms` out of `0..=max_ms`.
-    #[error("distance_tau_ms = {value_ms} is not a number in 0..={max_ms}")]
-    DistanceTau {
-        /// The value given, in ms.
-        value_ms: f64,
-        /// Largest allowed value, in ms.
-        max_ms: f64,
-    },
-    /// `filter_reset_gap_ms` out of `min_ms..=max_ms`.
-    #[error("filter_reset_gap_ms = {value_ms} is not a number in {min_ms}..={max_ms}")]
-    FilterResetGap {
-        /// The value given, in ms.
-        value_ms: f64,
-        /// Smallest allowed value, in ms.
-        min_ms: f64,
-        /// Largest allowed value, in ms.
-        max_ms: f64,
-    },
-    /// `angle_step_deg` out of `min_deg..=max_deg`.
-    #[error("angle_step_deg = {value_deg} is not a number in {min_deg}..={max_deg}")]
-    AngleStep {
-        /// The value given, in degrees.
-        value_deg: f64,
-        /// Smallest allowed value, in degrees.
-        min_deg: f64,
-        /// Largest allowed value, in degrees.
-        max_deg: f64,
-    },
-    /// `distance_step_m` out of `min_m..=max_m`.
-    #[error("distance_step_m = {value_m} is not a number in {min_m}..={max_m}")]
-    DistanceStep {
-        /// The value given, in m.
-        value_m: f64,
-        /// Smallest allowed value, in m.
-        min_m: f64,
-        /// Largest allowed value, in m.
-        max_m: f64,
-    },
-    /// `keepalive_ms` out of `0..=max_ms`.
-    #[error("keepalive_ms = {value_ms} is not a number in 0..={max_ms}")]
-    Keepalive {
-        /// The value given, in ms.
-        value_ms: f64,
-        /// Largest allowed value, in ms.
-        max_ms: f64,
-    },
-}
-
-impl ParamsError {
-    /// The name of the parameter at fault, as it is spelled in a configuration file.
-    pub fn parameter(&self) -> &'static str {
-        match self {
-            Self::R { .. } => "r",
-            Self::Kappa { .. } => "kappa",
-            Self::LeakyStep { .. } => "leaky_step",
-            Self::AngleTau { .. } => "angle_tau_ms",
-            Self::DistanceTau { .. } => "distance_tau_ms",
-            Self::FilterResetGap { .. } => "filter_reset_gap_ms",
-            Self::AngleStep { .. } => "angle_step_deg",
-            Self::DistanceStep { .. } => "distance_step_m",
-            Self::Keepalive { .. } => "keepalive_ms",
-        }
-    }
-}
-
-/// `value` in `min..=max`; false for NaN (`contains` compares).
-fn within(value: f64, min: f64, max: f64) -> bool {
-    (min..=max).contains(&value)
-}
-
 impl ExtractorParams {
     /// The defaults with the leaky filter, every constraint and both low-pass filters off: each
     /// CNN output read on its own.
@@ -235,64 +128,34 @@ impl ExtractorParams {
         }
     }
     /// Checks every parameter; the first one out of range is reported.
-    pub fn validate(&self) -> Result<(), ParamsError> {
-        if !within(self.r, MIN_SCALE, MAX_SCALE) {
-            return Err(ParamsError::R {
-                value: self.r,
-                min: MIN_SCALE,
-                max: MAX_SCALE,
-            });
-        }
-        if !within(self.kappa, MIN_SCALE, MAX_SCALE) {
-            return Err(ParamsError::Kappa {
-                value: self.kappa,
-                min: MIN_SCALE,
-                max: MAX_SCALE,
-            });
-        }
-        if !(self.leaky_step > 0.0 && self.leaky_step <= 1.0) {
-            return Err(ParamsError::LeakyStep {
-                value: self.leaky_step,
-            });
-        }
-        if !within(self.angle_tau_ms, 0.0, MAX_TIME_MS) {
-            return Err(ParamsError::AngleTau {
-                value_ms: self.angle_tau_ms,
-                max_ms: MAX_TIME_MS,
-            });
-        }
-        if !within(self.distance_tau_ms, 0.0, MAX_TIME_MS) {
-            return Err(ParamsError::DistanceTau {
-                value_ms: self.distance_tau_ms,
-                max_ms: MAX_TIME_MS,
-            });
-        }
-        if !within(self.filter_reset_gap_ms, MIN_GAP_MS, MAX_TIME_MS) {
-            return Err(ParamsError::FilterResetGap {
-                value_ms: self.filter_reset_gap_ms,
-                min_ms: MIN_GAP_MS,
-                max_ms: MAX_TIME_MS,
-            });
-        }
-        if !within(self.angle_step_deg, MIN_STEP, MAX_ANGLE_STEP_DEG) {
-            return Err(ParamsError::AngleStep {
-                value_deg: self.angle_step_deg,
-                min_deg: MIN_STEP,
-                max_deg: MAX_ANGLE_STEP_DEG,
-            });
-        }
-        if !within(self.distance_step_m, MIN_STEP, MAX_DISTANCE_STEP_M) {
-            return Err(ParamsError::DistanceStep {
-                value_m: self.distance_step_m,
-                min_m: MIN_STEP,
-                max_m: MAX_DISTANCE_STEP_M,
-            });
-        }
-        if !within(self.keepalive_ms, 0.0, MAX_TIME_MS) {
-            return Err(ParamsError::Keepalive {
-                value_ms: self.keepalive_ms,
-                max_ms: MAX_TIME_MS,
-            });
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let scale = Bounds::closed(MIN_SCALE, MAX_SCALE);
+        let time = Bounds::closed(0.0, MAX_TIME_MS);
+        let checks = [
+            ("r", self.r, scale),
+            ("kappa", self.kappa, scale),
+            ("leaky_step", self.leaky_step, Bounds::positive(1.0)),
+            ("angle_tau_ms", self.angle_tau_ms, time),
+            ("distance_tau_ms", self.distance_tau_ms, time),
+            (
+                "filter_reset_gap_ms",
+                self.filter_reset_gap_ms,
+                Bounds::closed(MIN_GAP_MS, MAX_TIME_MS),
+            ),
+            (
+                "angle_step_deg",
+                self.angle_step_deg,
+                Bounds::closed(MIN_STEP, MAX_ANGLE_STEP_DEG),
+            ),
+            (
+                "distance_step_m",
+                self.distance_step_m,
+                Bounds::closed(MIN_STEP, MAX_DISTANCE_STEP_M),
+            ),
+            ("keepalive_ms", self.keepalive_ms, time),
+        ];
+        for (parameter, value, bounds) in checks {
+            ParamError::check(parameter, value, bounds)?;
         }
         Ok(())
     }
@@ -318,6 +181,12 @@ impl ExtractorParams {
     }
 }
 
+impl StageParams for ExtractorParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        ExtractorParams::validate(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -340,86 +209,83 @@ mod tests {
         assert_eq!(p.distance_step_m, 1.0);
         assert!(!p.publish_on_change_only);
         assert_eq!(p.keepalive_ms, 50.0);
-        assert_eq!(p.validate(), Ok(()));
+        p.validate().unwrap();
         assert_eq!(p.angle_tau_us(), 100_000.0);
         assert_eq!(p.distance_tau_us(), 100_000.0);
         assert_eq!(p.filter_reset_gap_us(), 1_000_000);
         assert_eq!(p.keepalive_ns(), 50_000_000);
     }
 
-    fn err(p: ExtractorParams) -> ParamsError {
-        p.validate().expect_err("must be rejected")
-    }
-
     #[test]
-    fn each_bad_parameter_has_its_own_error() {
+    fn each_bad_parameter_is_named_with_its_value_and_range() {
         let d = ExtractorParams::default;
-        let e = err(ExtractorParams { r: 0.0, ..d() });
-        assert_eq!(
-            e,
-            ParamsError::R {
-                value: 0.0,
-                min: 1e-6,
-                max: 1e6
+        type Set = fn(&mut ExtractorParams, f64);
+        let table: [(&str, Set, &[f64], &str); 9] = [
+            (
+                "r",
+                |p, v| p.r = v,
+                &[f64::NAN, f64::INFINITY, -1.0, 0.0, 2e6],
+                "[0.000001, 1000000]",
+            ),
+            (
+                "kappa",
+                |p, v| p.kappa = v,
+                &[f64::NAN, -1.0, 0.0, 2e6],
+                "[0.000001, 1000000]",
+            ),
+            (
+                "leaky_step",
+                |p, v| p.leaky_step = v,
+                &[0.0, -0.1, 1.0001, f64::NAN],
+                "(0, 1]",
+            ),
+            (
+                "angle_tau_ms",
+                |p, v| p.angle_tau_ms = v,
+                &[-0.001, f64::NAN, f64::INFINITY, 1e9],
+                "[0, 86400000]",
+            ),
+            (
+                "distance_tau_ms",
+                |p, v| p.distance_tau_ms = v,
+                &[-0.001, f64::NAN, 1e9],
+                "[0, 86400000]",
+            ),
+            (
+                "filter_reset_gap_ms",
+                |p, v| p.filter_reset_gap_ms = v,
+                &[0.0, -1.0, f64::NAN, 1e9],
+                "[0.001, 86400000]",
+            ),
+            (
+                "angle_step_deg",
+                |p, v| p.angle_step_deg = v,
+                &[0.0, 180.5, f64::NAN],
+                "[0.000001, 180]",
+            ),
+            (
+                "distance_step_m",
+                |p, v| p.distance_step_m = v,
+                &[0.0, 1e-9, 2e6, f64::NAN],
+                "[0.000001, 1000000]",
+            ),
+            (
+                "keepalive_ms",
+                |p, v| p.keepalive_ms = v,
+                &[-1.0, f64::NAN, 1e9],
+                "[0, 86400000]",
+            ),
+        ];
+        for (parameter, set, bad_values, range) in table {
+            for &bad in bad_values {
+                let mut p = d();
+                set(&mut p, bad);
+                let e = p.validate().expect_err(parameter);
+                assert_eq!(e.parameter(), parameter, "{bad}: {e}");
+                let text = e.to_string();
+                assert!(text.starts_with(&format!("{parameter} = {bad} ")), "{text}");
+                assert!(text.ends_with(range), "{text}");
             }
-        );
-        assert_eq!(e.parameter(), "r");
-        assert!(e.to_string().starts_with("r = 0 "), "{e}");
-        for bad in [f64::NAN, f64::INFINITY, -1.0, 0.0, 2e6] {
-            let e = err(ExtractorParams { r: bad, ..d() });
-            assert!(matches!(e, ParamsError::R { .. }), "{bad}: {e}");
-            let e = err(ExtractorParams { kappa: bad, ..d() });
-            assert!(matches!(e, ParamsError::Kappa { .. }), "{bad}: {e}");
-            assert_eq!(e.parameter(), "kappa");
-        }
-        for bad in [0.0, -0.1, 1.0001, f64::NAN] {
-            let e = err(ExtractorParams {
-                leaky_step: bad,
-                ..d()
-            });
-            assert!(matches!(e, ParamsError::LeakyStep { .. }), "{bad}");
-            assert_eq!(e.parameter(), "leaky_step");
-        }
-        for bad in [-0.001, f64::NAN, f64::INFINITY, 1e9] {
-            let e = err(ExtractorParams {
-                angle_tau_ms: bad,
-                ..d()
-            });
-            assert_eq!(e.parameter(), "angle_tau_ms", "{bad}");
-            let e = err(ExtractorParams {
-                distance_tau_ms: bad,
-                ..d()
-            });
-            assert_eq!(e.parameter(), "distance_tau_ms", "{bad}");
-            let e = err(ExtractorParams {
-                keepalive_ms: bad,
-                ..d()
-            });
-            assert_eq!(e.parameter(), "keepalive_ms", "{bad}");
-            let e = err(ExtractorParams {
-                filter_reset_gap_ms: bad,
-                ..d()
-            });
-            assert_eq!(e.parameter(), "filter_reset_gap_ms", "{bad}");
-        }
-        let e = err(ExtractorParams {
-            filter_reset_gap_ms: 0.0,
-            ..d()
-        });
-        assert!(matches!(e, ParamsError::FilterResetGap { .. }));
-        for bad in [0.0, 180.5, f64::NAN] {
-            let e = err(ExtractorParams {
-                angle_step_deg: bad,
-                ..d()
-            });
-            assert_eq!(e.parameter(), "angle_step_deg", "{bad}");
-        }
-        for bad in [0.0, 1e-9, 2e6, f64::NAN] {
-            let e = err(ExtractorParams {
-                distance_step_m: bad,
-                ..d()
-            });
-            assert_eq!(e.parameter(), "distance_step_m", "{bad}");
         }
     }
 
@@ -452,7 +318,7 @@ mod tests {
                 ..d()
             },
         ] {
-            assert_eq!(p.validate(), Ok(()), "{p:?}");
+            p.validate().unwrap_or_else(|e| panic!("{p:?}: {e}"));
         }
     }
 

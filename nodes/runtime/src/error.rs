@@ -32,12 +32,29 @@ pub enum RuntimeError {
         /// iceoryx2's reason.
         detail: String,
     },
-    /// A stage's own handler failed.
-    #[error("{0}")]
-    Stage(String),
+    /// The launcher's `PREDATOR_PARAMS` is not the stage's parameters.
+    #[error("the parameters of stage `{stage}` do not parse")]
+    ParamsShape {
+        /// The stage.
+        stage: &'static str,
+        /// serde's reason (the key, the type).
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A parameter is refused.
+    #[error(transparent)]
+    Param(#[from] crate::ParamError),
+    /// A stage's own work failed; the stage's typed error, with its cause chain.
+    #[error(transparent)]
+    Stage(Box<dyn std::error::Error + Send + Sync>),
 }
 
 impl RuntimeError {
+    /// A stage's own error, kept typed (its `source` chain reaches the log and the report).
+    pub fn stage(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Self {
+        Self::Stage(e.into())
+    }
+
     pub(crate) fn iox(action: &'static str, target: &str, detail: impl core::fmt::Debug) -> Self {
         Self::Iceoryx {
             action,

@@ -14,27 +14,50 @@
 //!   [`predator_messages::Stamp`] of every message (sequence, origin time, latency).
 //! - [`logging::init`]: `tracing` set up the same way everywhere.
 //!
-//! The ports are generic over the iceoryx2 service type, so the unit tests run the same code on
-//! the process-local service that production runs on `ipc`.
+//! - [`StageParams`] and [`ParamError`]: the one contract of a stage's parameters (deserialise,
+//!   resolve paths, validate) and the one kind of error a parameter check gives;
+//!   [`StageNode::from_launcher`] reads the whole launcher contract (instance, node, params).
+//!
+//! Ports are opened with a typed [`predator_messages::topic::Topic`] constant, which carries the
+//! topic's name, payload type and QoS, so a stage never spells any of them. A wake names the input
+//! it is for ([`Wake::has_data`]), so reordering inputs cannot misroute them, and a drain's
+//! callback returns `Result`, so a stage's error leaves the loop with its type and cause.
+//!
+//! The ports are generic over the iceoryx2 service type; the tests run them on `ipc`, each in
+//! an instance of its own (its own iceoryx2 file prefix), as production does.
+//!
+//! A new stage is its parameters, its algorithm and this loop:
 //!
 //! ```no_run
 //! use predator_messages::{topic, CnnInput};
-//! use predator_runtime::{Instance, StageNode, Wake, Flow};
+//! use predator_runtime::{Flow, ParamError, StageNode, StageParams};
 //! use iceoryx2::prelude::ipc;
 //! use std::time::Duration;
 //!
+//! #[derive(serde::Serialize, serde::Deserialize, Default)]
+//! #[serde(deny_unknown_fields, default)]
+//! struct RelayParams { gain: f64 }
+//!
+//! impl StageParams for RelayParams {
+//!     fn validate(&self) -> Result<(), ParamError> {
+//!         ParamError::check("gain", self.gain, predator_runtime::Bounds::closed(0.0, 10.0))
+//!     }
+//! }
+//!
 //! # fn main() -> Result<(), predator_runtime::RuntimeError> {
-//! let node = StageNode::<ipc::Service>::new(Instance::new("demo", None)?, "relay")?;
-//! let input = node.input::<CnnInput>(topic::CNN_INPUT, Some(Duration::from_millis(200)))?;
-//! let output = node.output::<CnnInput>("cnn/relayed")?;
+//! let (node, params) = StageNode::<ipc::Service>::from_launcher::<RelayParams>("relay")?;
+//! let input = node.input(topic::CNN_INPUT, Some(Duration::from_millis(200)))?;
+//! let output = node.output(topic::CNN_OUTPUT)?;
 //! node.run(&[&input], None, |wake| {
-//!     if let Wake::Input(_) = wake {
+//!     if wake.has_data(&input) {
 //!         input.drain(16, |sample| {
-//!             let _ = output.publish(&sample.stamp, |out| *out = *sample);
+//!             output.publish(&sample.stamp, |out| out.input_seq = sample.stamp.seq)?;
+//!             Ok(())
 //!         })?;
 //!     }
 //!     Ok(Flow::Continue)
 //! })?;
+//! # let _ = params.gain;
 //! # Ok(()) }
 //! ```
 #![warn(missing_docs)]
@@ -43,6 +66,7 @@ pub mod clock;
 mod error;
 mod instance;
 pub mod logging;
+mod params;
 mod payload;
 mod ports;
 mod stage;
@@ -50,7 +74,8 @@ pub mod stats;
 
 pub use error::RuntimeError;
 pub use instance::{validate_instance_name, validate_node_name, Instance, NameError};
+pub use params::{Bounds, CheckedParamsError, ParamError, Relation, StageParams};
 pub use payload::Payload;
-pub use ports::{EventInput, EventOutput, Input, Output, Wakeable};
-pub use stage::{open_stats, with_qos, Flow, StageNode, Stop, Wake};
+pub use ports::{EventInput, EventOutput, Input, Output, PortId, Wakeable};
+pub use stage::{open_stats, parse_params, with_qos, EventTopic, Flow, StageNode, Stop, Wake};
 pub use stats::Counters;

@@ -19,8 +19,22 @@ use predator_messages::{
 use crate::stats::{Counters, SeqTracker};
 use crate::{clock, Payload, RuntimeError};
 
+/// Identity of an input port within its process: what a [`crate::Wake`] names, so a handler
+/// asks `wake.has_data(&input)` and never counts positions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct PortId(u32);
+
+impl PortId {
+    pub(crate) fn next() -> Self {
+        static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        Self(NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed))
+    }
+}
+
 /// Something the stage loop can sleep on: an input's event listener and its deadline.
 pub trait Wakeable<S: Service> {
+    /// The input's identity.
+    fn id(&self) -> PortId;
     /// The listener whose events wake the loop.
     fn listener(&self) -> &Listener<S>;
     /// How long the input may stay silent before it is reported stale.
@@ -198,6 +212,7 @@ impl<S: Service> EventOutput<S> {
 
 /// Receives fixed-size messages of type `T`.
 pub struct Input<S: Service, T: Payload> {
+    pub(crate) id: PortId,
     pub(crate) service: String,
     pub(crate) subscriber: Subscriber<S, T, ()>,
     pub(crate) listener: Listener<S>,
@@ -219,12 +234,17 @@ impl<S: Service, T: Payload> Input<S, T> {
     }
 
     /// Hands each waiting sample, oldest first, to `f`; at most `max` of them, so one busy input
-    /// cannot starve the loop's timers. Returns how many.
-    pub fn drain(&self, max: usize, mut f: impl FnMut(&T)) -> Result<usize, RuntimeError> {
+    /// cannot starve the loop's timers. Stops at the first error of `f` and returns it (the
+    /// samples after it stay waiting). Returns how many were handed over.
+    pub fn drain(
+        &self,
+        max: usize,
+        mut f: impl FnMut(&T) -> Result<(), RuntimeError>,
+    ) -> Result<usize, RuntimeError> {
         let mut n = 0;
         while n < max {
             match self.take()? {
-                Some(sample) => f(sample.payload()),
+                Some(sample) => f(sample.payload())?,
                 None => break,
             }
             n += 1;
@@ -251,6 +271,9 @@ impl<S: Service, T: Payload> Input<S, T> {
 }
 
 impl<S: Service, T: Payload> Wakeable<S> for Input<S, T> {
+    fn id(&self) -> PortId {
+        self.id
+    }
     fn listener(&self) -> &Listener<S> {
         &self.listener
     }
@@ -264,6 +287,7 @@ impl<S: Service, T: Payload> Wakeable<S> for Input<S, T> {
 
 /// Receives DVS event batches.
 pub struct EventInput<S: Service> {
+    pub(crate) id: PortId,
     pub(crate) service: String,
     pub(crate) subscriber: Subscriber<S, [DvsEvent], EventBatchHeader>,
     pub(crate) listener: Listener<S>,
@@ -274,11 +298,11 @@ pub struct EventInput<S: Service> {
 
 impl<S: Service> EventInput<S> {
     /// Hands each waiting batch, oldest first, to `f` (header, events); at most `max` of them.
-    /// Returns how many.
+    /// Stops at the first error of `f` and returns it. Returns how many were handed over.
     pub fn drain(
         &self,
         max: usize,
-        mut f: impl FnMut(&EventBatchHeader, &[DvsEvent]),
+        mut f: impl FnMut(&EventBatchHeader, &[DvsEvent]) -> Result<(), RuntimeError>,
     ) -> Result<usize, RuntimeError> {
         let mut n = 0;
         while n < max {
@@ -291,7 +315,7 @@ impl<S: Service> EventInput<S> {
             };
             let header = *sample.user_header();
             arrived(&self.seq, &self.counters, &header.stamp);
-            f(&header, sample.payload());
+            f(&header, sample.payload())?;
             n += 1;
         }
         Ok(n)
@@ -304,6 +328,9 @@ impl<S: Service> EventInput<S> {
 }
 
 impl<S: Service> Wakeable<S> for EventInput<S> {
+    fn id(&self) -> PortId {
+        self.id
+    }
     fn listener(&self) -> &Listener<S> {
         &self.listener
     }

@@ -11,14 +11,20 @@ use iceoryx2::prelude::{ipc, CallbackProgression, EventId, Node, WaitSetBuilder,
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
+use predator_messages::topic::{self, Topic};
 use predator_messages::{
-    env, fixed_text, qos_of, topic, DvsEvent, EventBatchHeader, NodeStats, Stamp, TopicQos,
-    EVENTS_QOS, EVENT_NOTIFIER_DEAD, EVENT_NOTIFIER_DROPPED, MAX_IOX2_NODES, STATS_QOS,
+    env, fixed_text, DvsEvent, EventBatchHeader, NodeStats, Stamp, TopicQos, EVENT_NOTIFIER_DEAD,
+    EVENT_NOTIFIER_DROPPED, MAX_IOX2_NODES,
 };
 
-use crate::ports::{consume_events, Wakeable};
+use crate::ports::{consume_events, PortId, Wakeable};
 use crate::stats::Counters;
-use crate::{clock, EventInput, EventOutput, Input, Instance, Output, Payload, RuntimeError};
+use crate::{
+    clock, EventInput, EventOutput, Input, Instance, Output, Payload, RuntimeError, StageParams,
+};
+
+/// The DVS event batch topic type.
+pub type EventTopic = Topic<[DvsEvent], EventBatchHeader>;
 
 /// How often a node publishes its counters and cleans up after dead nodes.
 pub const HOUSEKEEPING_PERIOD: Duration = Duration::from_secs(1);
@@ -26,12 +32,24 @@ pub const HOUSEKEEPING_PERIOD: Duration = Duration::from_secs(1);
 /// Why the stage loop woke the handler.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
-    /// Input number `i` (in the order given to [`StageNode::run`]) has samples.
-    Input(usize),
-    /// Input number `i` missed its deadline: upstream has been silent too long.
-    Stale(usize),
+    /// The input with this id has samples.
+    Input(PortId),
+    /// The input with this id missed its deadline: upstream has been silent too long.
+    Stale(PortId),
     /// The stage's own period elapsed (sources pace themselves with it).
     Tick,
+}
+
+impl Wake {
+    /// True when `input` has samples.
+    pub fn has_data<S: Service>(&self, input: &impl Wakeable<S>) -> bool {
+        *self == Self::Input(input.id())
+    }
+
+    /// True when `input` missed its deadline.
+    pub fn is_stale<S: Service>(&self, input: &impl Wakeable<S>) -> bool {
+        *self == Self::Stale(input.id())
+    }
 }
 
 /// What the handler wants the loop to do next.
@@ -82,9 +100,9 @@ pub fn open_stats<S: Service>(
     node: &Node<S>,
     instance: &Instance,
 ) -> Result<PubSub<S, NodeStats, ()>, RuntimeError> {
-    let name = instance.service_name(topic::NODE_STATS)?;
+    let name = instance.service_name(topic::NODE_STATS.name)?;
     let builder = node.service_builder(&name).publish_subscribe::<NodeStats>();
-    with_qos(builder, &STATS_QOS)
+    with_qos(builder, &topic::NODE_STATS.qos)
         .open_or_create()
         .map_err(|e| RuntimeError::iox("open", name.as_str(), e))
 }
@@ -105,7 +123,7 @@ impl<S: Service> StageNode<S> {
     pub fn new(instance: Instance, name: &str) -> Result<Self, RuntimeError> {
         crate::validate_node_name(name)?;
         let node = instance.create_node::<S>(name)?;
-        let stats_name = instance.service_name(topic::NODE_STATS)?;
+        let stats_name = instance.service_name(topic::NODE_STATS.name)?;
         let stats_service = open_stats(&node, &instance)?;
         let stats = stats_service
             .publisher_builder()
@@ -128,6 +146,16 @@ impl<S: Service> StageNode<S> {
         let name =
             std::env::var(env::NODE).map_err(|_| RuntimeError::MissingEnv { name: env::NODE })?;
         Self::new(instance, &name)
+    }
+
+    /// The whole launcher contract of a stage process: its parameters from `PREDATOR_PARAMS`
+    /// (JSON; `{}` when unset), resolved and validated, then the node the launcher started it as
+    /// (instance and node name from the environment). Parameters are checked first, so refused
+    /// ones leave no iceoryx2 file behind.
+    pub fn from_launcher<P: StageParams>(stage: &'static str) -> Result<(Self, P), RuntimeError> {
+        let json = std::env::var(env::PARAMS).unwrap_or_else(|_| "{}".into());
+        let params = parse_params::<P>(stage, &json)?;
+        Ok((Self::from_env()?, params))
     }
 
     /// The instance.
@@ -178,33 +206,33 @@ impl<S: Service> StageNode<S> {
 
     fn fixed_service<T: Payload>(
         &self,
-        topic: &str,
+        topic: Topic<T>,
     ) -> Result<(String, PubSub<S, T, ()>), RuntimeError> {
-        let name = self.instance.service_name(topic)?;
+        let name = self.instance.service_name(topic.name)?;
         let full = name.as_str().to_string();
         let builder = self.node.service_builder(&name).publish_subscribe::<T>();
-        let service = with_qos(builder, &qos_of(topic))
+        let service = with_qos(builder, &topic.qos)
             .open_or_create()
             .map_err(|e| RuntimeError::iox("open", &full, e))?;
         Ok((full, service))
     }
 
-    fn events_service(&self, topic: &str) -> Result<(String, EventPubSub<S>), RuntimeError> {
-        let name = self.instance.service_name(topic)?;
+    fn events_service(&self, topic: EventTopic) -> Result<(String, EventPubSub<S>), RuntimeError> {
+        let name = self.instance.service_name(topic.name)?;
         let full = name.as_str().to_string();
         let builder = self
             .node
             .service_builder(&name)
             .publish_subscribe::<[DvsEvent]>()
             .user_header::<EventBatchHeader>();
-        let service = with_qos(builder, &EVENTS_QOS)
+        let service = with_qos(builder, &topic.qos)
             .open_or_create()
             .map_err(|e| RuntimeError::iox("open", &full, e))?;
         Ok((full, service))
     }
 
     /// Opens (or creates) `topic` for publishing messages of type `T`.
-    pub fn output<T: Payload>(&self, topic: &str) -> Result<Output<S, T>, RuntimeError> {
+    pub fn output<T: Payload>(&self, topic: Topic<T>) -> Result<Output<S, T>, RuntimeError> {
         let (full, service) = self.fixed_service::<T>(topic)?;
         let publisher = service
             .publisher_builder()
@@ -222,7 +250,10 @@ impl<S: Service> StageNode<S> {
 
     /// Opens (or creates) `topic` for flow-control messages (event credits): like
     /// [`Self::output`], but they are not the stage's data, so its counters do not count them.
-    pub fn control_output<T: Payload>(&self, topic: &str) -> Result<Output<S, T>, RuntimeError> {
+    pub fn control_output<T: Payload>(
+        &self,
+        topic: Topic<T>,
+    ) -> Result<Output<S, T>, RuntimeError> {
         let mut output = self.output(topic)?;
         output.counters = Rc::new(Counters::default());
         Ok(output)
@@ -231,18 +262,18 @@ impl<S: Service> StageNode<S> {
     /// Opens (or creates) `topic` for reading flow-control messages from any number of
     /// publishers: like [`Self::input`], but uncounted, and without sequence-gap tracking (which
     /// assumes one publisher).
-    pub fn control_input<T: Payload>(&self, topic: &str) -> Result<Input<S, T>, RuntimeError> {
+    pub fn control_input<T: Payload>(&self, topic: Topic<T>) -> Result<Input<S, T>, RuntimeError> {
         let mut input = self.input(topic, None)?;
         input.counters = Rc::new(Counters::default());
         Ok(input)
     }
 
     /// Opens (or creates) `topic` for publishing DVS event batches.
-    pub fn event_output(&self, topic: &str) -> Result<EventOutput<S>, RuntimeError> {
+    pub fn event_output(&self, topic: EventTopic) -> Result<EventOutput<S>, RuntimeError> {
         let (full, service) = self.events_service(topic)?;
         let publisher = service
             .publisher_builder()
-            .initial_max_slice_len(EVENTS_QOS.max_slice_len)
+            .initial_max_slice_len(topic.qos.max_slice_len)
             .allocation_strategy(EventOutput::<S>::ALLOCATION)
             .create()
             .map_err(|e| RuntimeError::iox("create publisher on", &full, e))?;
@@ -260,16 +291,17 @@ impl<S: Service> StageNode<S> {
     /// input may stay silent before the loop reports it stale.
     pub fn input<T: Payload>(
         &self,
-        topic: &str,
+        topic: Topic<T>,
         deadline: Option<Duration>,
     ) -> Result<Input<S, T>, RuntimeError> {
         let (full, service) = self.fixed_service::<T>(topic)?;
         let subscriber = service
             .subscriber_builder()
-            .buffer_size(qos_of(topic).subscriber_max_buffer)
+            .buffer_size(topic.qos.subscriber_max_buffer)
             .create()
             .map_err(|e| RuntimeError::iox("create subscriber on", &full, e))?;
         Ok(Input {
+            id: PortId::next(),
             listener: self.listener(&full)?,
             service: full,
             subscriber,
@@ -282,16 +314,17 @@ impl<S: Service> StageNode<S> {
     /// Opens (or creates) `topic` for reading DVS event batches.
     pub fn event_input(
         &self,
-        topic: &str,
+        topic: EventTopic,
         deadline: Option<Duration>,
     ) -> Result<EventInput<S>, RuntimeError> {
         let (full, service) = self.events_service(topic)?;
         let subscriber = service
             .subscriber_builder()
-            .buffer_size(EVENTS_QOS.subscriber_max_buffer)
+            .buffer_size(topic.qos.subscriber_max_buffer)
             .create()
             .map_err(|e| RuntimeError::iox("create subscriber on", &full, e))?;
         Ok(EventInput {
+            id: PortId::next(),
             listener: self.listener(&full)?,
             service: full,
             subscriber,
@@ -356,16 +389,16 @@ impl StageNode<ipc::Service> {
         let mut failure = None;
         let outcome = waitset.wait_and_process(|id| {
             let mut step = || -> Result<Flow, RuntimeError> {
-                for (i, guard) in guards.iter().enumerate() {
+                for (input, guard) in inputs.iter().zip(&guards) {
                     if id.has_event_from(guard) {
-                        consume_events(inputs[i].listener(), inputs[i].service());
-                        if handler(Wake::Input(i))? == Flow::Stop {
+                        consume_events(input.listener(), input.service());
+                        if handler(Wake::Input(input.id()))? == Flow::Stop {
                             return Ok(Flow::Stop);
                         }
                     } else if id.has_missed_deadline(guard) {
                         self.counters.went_stale();
-                        tracing::debug!(service = inputs[i].service(), "input is stale");
-                        if handler(Wake::Stale(i))? == Flow::Stop {
+                        tracing::debug!(service = input.service(), "input is stale");
+                        if handler(Wake::Stale(input.id()))? == Flow::Stop {
                             return Ok(Flow::Stop);
                         }
                     }
@@ -408,10 +441,24 @@ impl StageNode<ipc::Service> {
     }
 }
 
+/// `json` (the launcher's `PREDATOR_PARAMS`) as the parameters of `stage`, resolved against the
+/// working folder (the launcher made paths absolute) and validated.
+pub fn parse_params<P: StageParams>(stage: &'static str, json: &str) -> Result<P, RuntimeError> {
+    let mut de = serde_json::Deserializer::from_str(json);
+    P::checked(&mut de, std::path::Path::new(".")).map_err(|e| match e {
+        crate::CheckedParamsError::Shape(source) => RuntimeError::ParamsShape { stage, source },
+        crate::CheckedParamsError::Value(e) => RuntimeError::Param(e),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use predator_messages::CnnInput;
+    use predator_messages::{CnnInput, STAGE_QOS};
+
+    const ONE: Topic<CnnInput> = Topic::new("t/one", STAGE_QOS);
+    const QUIET: Topic<CnnInput> = Topic::new("t/quiet", STAGE_QOS);
+    const EVENTS: EventTopic = Topic::new("t/events", predator_messages::EVENTS_QOS);
 
     fn instance(tag: &str) -> Instance {
         Instance::new(&format!("rt{tag}{}", std::process::id()), None).unwrap()
@@ -420,9 +467,9 @@ mod tests {
     #[test]
     fn a_published_message_arrives_with_its_stamp_and_seq_gaps_count_as_drops() {
         let node = StageNode::<ipc::Service>::new(instance("a"), "stage").unwrap();
-        let output = node.output::<CnnInput>("t/one").unwrap();
+        let output = node.output(ONE).unwrap();
         assert_eq!(output.readers(), 0);
-        let input = node.input::<CnnInput>("t/one", None).unwrap();
+        let input = node.input(ONE, None).unwrap();
         assert_eq!(output.readers(), 1);
         let origin = Stamp {
             origin_t_us: 42,
@@ -435,7 +482,8 @@ mod tests {
         let mut got = Vec::new();
         input
             .drain(16, |m| {
-                got.push((m.stamp.seq, m.event_count, m.stamp.origin_t_us))
+                got.push((m.stamp.seq, m.event_count, m.stamp.origin_t_us));
+                Ok(())
             })
             .unwrap();
         assert_eq!(got, [(0, 0, 42), (1, 1, 42), (2, 2, 42)]);
@@ -460,8 +508,8 @@ mod tests {
     #[test]
     fn event_batches_carry_their_header_and_events() {
         let node = StageNode::<ipc::Service>::new(instance("b"), "stage").unwrap();
-        let output = node.event_output("t/events").unwrap();
-        let input = node.event_input("t/events", None).unwrap();
+        let output = node.event_output(EVENTS).unwrap();
+        let input = node.event_input(EVENTS, None).unwrap();
         let events: Vec<DvsEvent> = (0..100)
             .map(|i| DvsEvent::new(i, 3, 4, i % 2 == 0))
             .collect();
@@ -479,6 +527,7 @@ mod tests {
                 assert_eq!((h.width, h.height, h.last_t_us), (240, 180, 99));
                 assert_eq!(e, &events[..]);
                 seen += 1;
+                Ok(())
             })
             .unwrap();
         assert_eq!(seen, 1);
@@ -491,13 +540,11 @@ mod tests {
     #[test]
     fn a_silent_input_is_reported_stale_by_the_loop() {
         let node = StageNode::<ipc::Service>::new(instance("c"), "stage").unwrap();
-        let input = node
-            .input::<CnnInput>("t/quiet", Some(Duration::from_millis(20)))
-            .unwrap();
+        let input = node.input(QUIET, Some(Duration::from_millis(20))).unwrap();
         let mut stale = 0;
         let stop = node
             .run(&[&input], None, |wake| {
-                if wake == Wake::Stale(0) {
+                if wake.is_stale(&input) {
                     stale += 1;
                 }
                 Ok(if stale >= 3 {

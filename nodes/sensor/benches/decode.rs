@@ -23,7 +23,8 @@ use predator_sensor::aedat4::{Aedat4Reader, ParallelOptions};
 use serde_json::{json, Value};
 
 use predator_messages::DvsEvent;
-use predator_sensor::aedat2::{Aedat2Reader, Aedat2Writer, Packet};
+use predator_sensor::aedat2::{Aedat2Reader, Aedat2Writer};
+use predator_sensor::Packet;
 use predator_sensor::{SyntheticParams, SyntheticSource};
 
 const RUNS: usize = 5;

@@ -3,7 +3,7 @@
 //! USB driver), with reconnection when the server goes away.
 //!
 //! [`DvNetClient`] is one connection: it connects, reads the stream's IOHeader, then hands out
-//! the same [`Packet`](crate::aedat2::Packet) as the AEDAT readers (DVS events in jAER
+//! the same [`Packet`](crate::packet::Packet) as the AEDAT readers (DVS events in jAER
 //! coordinates, y flipped; APS frames; IMU samples; triggers), decoded by the AEDAT 4.0 reader's
 //! own packet decoder ([`crate::aedat4`] has the rules). Reads block for at most the timeout the
 //! caller gives, so the caller's loop stays responsive; a packet that arrives in pieces across
@@ -13,7 +13,7 @@
 //!
 //! ```no_run
 //! use std::time::Duration;
-//! use predator_sensor::aedat2::Packet;
+//! use predator_sensor::Packet;
 //! use predator_sensor::dvnet::{Backoff, DvNetOptions, Reconnecting, Status};
 //!
 //! let addr = "127.0.0.1:7777".parse().unwrap();

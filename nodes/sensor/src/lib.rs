@@ -26,16 +26,19 @@ pub mod dvnet;
 mod io;
 pub mod labels;
 pub mod live;
-pub mod range;
+pub mod packet;
 pub mod recording;
 pub mod replay;
 pub mod synthetic;
 #[cfg(test)]
 mod test_support;
 
-pub use live::{DvTcpError, DvTcpParams};
-pub use replay::{Pacing, ReplayError, ReplayParams};
-pub use synthetic::{BatchInfo, SyntheticError, SyntheticParams, SyntheticSource, TargetBox};
+pub use live::{AddressError, DvTcpParams};
+pub use packet::{ImuSample, Packet, SpecialEvent};
+pub use replay::{Pacing, PathProblem, ReplayParams};
+pub use synthetic::{BatchInfo, SyntheticParams, SyntheticSource, TargetBox};
+
+use predator_runtime::{ParamError, StageParams};
 
 use serde::{Deserialize, Serialize};
 
@@ -50,15 +53,31 @@ pub struct SensorParams {
     pub source: SourceParams,
 }
 
-impl SensorParams {
-    /// Checks the parameters of the chosen source; relative file paths are resolved against
-    /// `base` (the launch config's folder) and replaced by the resolved ones.
-    pub fn resolve(&mut self, base: &std::path::Path) -> Result<(), SensorError> {
+impl StageParams for SensorParams {
+    /// Resolves a replay's relative paths against `base` (the launch config's folder) and checks
+    /// that its files exist; the resolved paths replace them.
+    fn resolve(&mut self, base: &std::path::Path) -> Result<(), ParamError> {
         match &mut self.source {
-            SourceParams::Synthetic(params) => Ok(params.validate()?),
-            SourceParams::Aedat(params) => Ok(params.resolve(base)?),
-            SourceParams::DvTcp(params) => Ok(params.validate()?),
+            SourceParams::Aedat(params) => params.resolve(base),
+            SourceParams::Synthetic(_) | SourceParams::DvTcp(_) => Ok(()),
         }
+    }
+
+    /// Checks the parameters of the chosen source.
+    fn validate(&self) -> Result<(), ParamError> {
+        match &self.source {
+            SourceParams::Synthetic(params) => params.validate(),
+            SourceParams::Aedat(params) => params.validate(),
+            SourceParams::DvTcp(params) => params.validate(),
+        }
+    }
+}
+
+impl SensorParams {
+    /// Resolves and checks the parameters (see [`StageParams`]).
+    pub fn resolve(&mut self, base: &std::path::Path) -> Result<(), ParamError> {
+        StageParams::resolve(self, base)?;
+        StageParams::validate(self)
     }
 }
 
@@ -82,30 +101,5 @@ impl Default for SourceParams {
     }
 }
 
-/// Why the sensor stage's parameters were refused.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum SensorError {
-    /// The synthetic source's parameters are out of range.
-    #[error(transparent)]
-    Synthetic(#[from] SyntheticError),
-    /// The replay's parameters are out of range, or its recording is missing.
-    #[error(transparent)]
-    Replay(#[from] ReplayError),
-    /// The live source's parameters are out of range.
-    #[error(transparent)]
-    DvTcp(#[from] DvTcpError),
-}
-
-impl SensorError {
-    /// The parameter at fault, as spelled in a config.
-    pub fn parameter(&self) -> &'static str {
-        match self {
-            Self::Synthetic(e) => e.parameter(),
-            Self::Replay(e) => e.parameter(),
-            Self::DvTcp(e) => e.parameter(),
-        }
-    }
-}
 pub mod node;
 pub mod pacing;

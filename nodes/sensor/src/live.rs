@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::range::OutOfRange;
+use predator_runtime::{Bounds, ParamError};
 
 /// Parameters of the live DV network source.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,42 +43,24 @@ impl Default for DvTcpParams {
     }
 }
 
-/// A live-source parameter out of range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum DvTcpError {
-    /// An address that is not `host:port` with a numeric IP.
-    #[error("dv_tcp: `{param}` = {value:?} is not an address like 127.0.0.1:7777")]
-    Address {
-        /// The parameter.
-        param: &'static str,
-        /// Its value.
-        value: String,
-    },
-    /// A number out of its range.
-    #[error("dv_tcp: {0}")]
-    OutOfRange(#[from] OutOfRange),
+fn address(param: &str, value: &str) -> Result<SocketAddr, ParamError> {
+    value
+        .parse()
+        .map_err(|e| ParamError::unusable(param, format!("{value:?}"), AddressError(e)))
 }
 
-impl DvTcpError {
-    /// The parameter at fault, as spelled in a config.
-    pub fn parameter(&self) -> &'static str {
-        match self {
-            Self::Address { param, .. } | Self::OutOfRange(OutOfRange { param, .. }) => param,
-        }
-    }
-}
+/// An address that is not `host:port` with a numeric IP.
+#[derive(Debug, thiserror::Error)]
+#[error("not an address like 127.0.0.1:7777 ({0})")]
+pub struct AddressError(#[source] std::net::AddrParseError);
 
-fn address(param: &'static str, value: &str) -> Result<SocketAddr, DvTcpError> {
-    value.parse().map_err(|_| DvTcpError::Address {
-        param,
-        value: value.to_string(),
-    })
+fn check_range(param: &str, value: f64, min: f64, max: f64) -> Result<(), ParamError> {
+    ParamError::check(param, value, Bounds::closed(min, max))
 }
 
 impl DvTcpParams {
     /// The checked addresses: events, and frames if any.
-    pub fn addresses(&self) -> Result<(SocketAddr, Option<SocketAddr>), DvTcpError> {
+    pub fn addresses(&self) -> Result<(SocketAddr, Option<SocketAddr>), ParamError> {
         let events = address("events", &self.events)?;
         let frames = self
             .frames
@@ -89,38 +71,33 @@ impl DvTcpParams {
     }
 
     /// Checks every parameter.
-    pub fn validate(&self) -> Result<(), DvTcpError> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         self.addresses()?;
-        OutOfRange::check(
+        check_range(
             "connect_timeout_ms",
             self.connect_timeout_ms as f64,
             1.0,
             10_000.0,
         )?;
-        OutOfRange::check(
+        check_range(
             "reconnect_initial_ms",
             self.reconnect_initial_ms as f64,
             1.0,
             60_000.0,
         )?;
-        OutOfRange::check(
+        check_range(
             "reconnect_max_ms",
             self.reconnect_max_ms as f64,
             self.reconnect_initial_ms as f64,
             600_000.0,
         )?;
-        OutOfRange::check(
+        check_range(
             "max_events_per_batch",
             self.max_events_per_batch as f64,
             1.0,
             predator_messages::MAX_EVENTS_PER_BATCH as f64,
         )?;
-        Ok(OutOfRange::check(
-            "max_batch_span_ms",
-            self.max_batch_span_ms,
-            0.001,
-            1000.0,
-        )?)
+        check_range("max_batch_span_ms", self.max_batch_span_ms, 0.001, 1000.0)
     }
 }
 

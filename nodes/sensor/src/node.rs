@@ -5,14 +5,13 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
 use predator_messages::{
-    topic, ApsFrame, DvsEvent, EventBatchHeader, EventCredit, GroundTruth, Stamp,
-    BATCH_END_OF_STREAM,
+    topic, ApsFrame, DvsEvent, EventBatchHeader, GroundTruth, Stamp, BATCH_END_OF_STREAM,
 };
 use predator_runtime::{clock, EventOutput, Flow, Output, RuntimeError, StageNode, Wake};
 
-use crate::aedat2::Packet;
 use crate::labels::{parse_labels, Label};
 use crate::pacing::{batches, BatchLimits, CreditGate, Pacer};
+use crate::packet::Packet;
 use crate::recording::Recording;
 use crate::{Pacing, ReplayParams, SensorParams, SourceParams, SyntheticParams, SyntheticSource};
 
@@ -24,26 +23,28 @@ const REPLAY_TICK: Duration = Duration::from_millis(1);
 /// With pipeline pacing: a reader that gave no credit this long is forgotten.
 const CREDIT_STALE_AFTER: Duration = Duration::from_secs(1);
 
-/// Runs the sensor stage with `params_json` (the launcher's `PREDATOR_PARAMS`) until SIGTERM or
-/// the end of the source.
-pub fn run(params_json: &str) -> Result<(), RuntimeError> {
-    let mut params: SensorParams = serde_json::from_str(params_json)
-        .map_err(|e| RuntimeError::Stage(format!("sensor params: {e}")))?;
-    // The launcher resolved relative paths already; this checks again, in this process.
-    params
-        .resolve(std::path::Path::new("."))
-        .map_err(|e| RuntimeError::Stage(e.to_string()))?;
-    let node = StageNode::<ipc::Service>::from_env()?;
+/// A labels file that cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[error("labels file {path}")]
+struct LabelsFileError {
+    path: std::path::PathBuf,
+    #[source]
+    source: Box<dyn std::error::Error + Send + Sync>,
+}
+
+/// Runs the sensor stage the launcher started until SIGTERM or the end of the source.
+pub fn run() -> Result<(), RuntimeError> {
+    let (node, params) = StageNode::<ipc::Service>::from_launcher::<SensorParams>("sensor")?;
     let events = node.event_output(topic::DVS_EVENTS)?;
-    let truth = node.output::<GroundTruth>(topic::GROUND_TRUTH)?;
+    let truth = node.output(topic::GROUND_TRUTH)?;
     match params.source {
         SourceParams::Synthetic(p) => run_synthetic(&node, &events, &truth, p),
         SourceParams::Aedat(p) => {
-            let frames = node.output::<ApsFrame>(topic::APS_FRAMES)?;
+            let frames = node.output(topic::APS_FRAMES)?;
             run_replay(&node, &events, &frames, &truth, &p)
         }
         SourceParams::DvTcp(p) => {
-            let frames = node.output::<ApsFrame>(topic::APS_FRAMES)?;
+            let frames = node.output(topic::APS_FRAMES)?;
             run_live(&node, &events, &frames, &p)
         }
     }
@@ -91,9 +92,7 @@ fn run_live(
     p: &crate::DvTcpParams,
 ) -> Result<(), RuntimeError> {
     use crate::dvnet::{Backoff, DvNetOptions, Reconnecting};
-    let (events_addr, frames_addr) = p
-        .addresses()
-        .map_err(|e| RuntimeError::Stage(e.to_string()))?;
+    let (events_addr, frames_addr) = p.addresses()?;
     // Short connection timeouts: a connection attempt blocks the loop, and SIGTERM must be
     // served well within the launcher's stop timeout.
     let options = DvNetOptions {
@@ -220,8 +219,7 @@ fn run_synthetic(
     params: SyntheticParams,
 ) -> Result<(), RuntimeError> {
     let mut next_truth_us = 0;
-    let mut source =
-        SyntheticSource::new(params).map_err(|e| RuntimeError::Stage(e.to_string()))?;
+    let mut source = SyntheticSource::new(params)?;
     let period = Duration::from_micros(source.period_us().max(50) as u64);
     let (width, height) = (source.width(), source.height());
     let mut batch: Vec<DvsEvent> = Vec::with_capacity(source.events_per_batch_max());
@@ -295,7 +293,7 @@ struct Replay {
 
 impl Replay {
     fn open(p: &ReplayParams) -> Result<Self, RuntimeError> {
-        let reader = Recording::open(&p.path).map_err(|e| RuntimeError::Stage(e.to_string()))?;
+        let reader = Recording::open(&p.path).map_err(RuntimeError::stage)?;
         Ok(Self {
             reader,
             packet: Packet::default(),
@@ -315,7 +313,7 @@ impl Replay {
             let more = self
                 .reader
                 .next_packet(&mut self.packet)
-                .map_err(|e| RuntimeError::Stage(e.to_string()))?;
+                .map_err(RuntimeError::stage)?;
             if !more {
                 return Ok(false);
             }
@@ -354,10 +352,14 @@ fn run_replay(
 ) -> Result<(), RuntimeError> {
     let labels = match &p.labels {
         Some(path) => {
-            let file = std::fs::File::open(path)
-                .map_err(|e| RuntimeError::Stage(format!("cannot open {}: {e}", path.display())))?;
-            let labels = parse_labels(file)
-                .map_err(|e| RuntimeError::Stage(format!("{}: {e}", path.display())))?;
+            let failed = |source: Box<dyn std::error::Error + Send + Sync>| {
+                RuntimeError::stage(LabelsFileError {
+                    path: path.clone(),
+                    source,
+                })
+            };
+            let file = std::fs::File::open(path).map_err(|e| failed(e.into()))?;
+            let labels = parse_labels(file).map_err(|e| failed(e.into()))?;
             tracing::info!(path = %path.display(), labels = labels.len(), "ground truth");
             Some(labels)
         }
@@ -382,7 +384,7 @@ fn run_replay(
     let pipeline = p.pacing == Pacing::Pipeline;
     // Credits wake the loop as soon as a stage has taken a batch.
     let credits = pipeline
-        .then(|| node.control_input::<EventCredit>(topic::DVS_CREDIT))
+        .then(|| node.control_input(topic::DVS_CREDIT))
         .transpose()?;
     let mut gate = CreditGate::new(p.max_in_flight_batches, CREDIT_STALE_AFTER);
     let mut credit_givers = 0usize;
@@ -398,7 +400,10 @@ fn run_replay(
     node.run(&inputs, Some(REPLAY_TICK), |wake| {
         let now = Instant::now();
         if let Some(credits) = &credits {
-            credits.drain(64, |c| gate.credit(c.reader_pid, c.consumed_seq, now))?;
+            credits.drain(64, |c| {
+                gate.credit(c.reader_pid, c.consumed_seq, now);
+                Ok(())
+            })?;
             if gate.readers() != credit_givers {
                 tracing::info!(
                     readers = gate.readers(),

@@ -6,10 +6,11 @@ use std::io::{Seek, SeekFrom};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
-use crate::aedat2::{Aedat2Error, Aedat2Reader, Packet};
+use crate::aedat2::{Aedat2Error, Aedat2Reader};
 use crate::aedat3::{Aedat3Error, Aedat3Reader};
 use crate::aedat4::{Aedat4Error, Aedat4Reader, ParallelOptions, StreamKind};
 use crate::io::read_full;
+use crate::packet::Packet;
 
 /// Events per packet asked of the AEDAT 2.0 reader (the other formats have packets of their own).
 const PACKET_EVENTS: usize = 8192;

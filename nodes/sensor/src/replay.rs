@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::range::OutOfRange;
+use predator_runtime::{Bounds, ParamError};
 
 /// Parameters of `source = "aedat"`: replay a recording, AEDAT 2.0 (jAER, as PRED18 ships),
 /// 3.1 or 4.0.
@@ -72,75 +72,68 @@ pub enum Pacing {
     Pipeline,
 }
 
-/// A replay parameter out of range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum ReplayError {
-    /// No `path`.
-    #[error("replay: `path` is required (the recording to replay)")]
-    NoPath,
-    /// The file is not there.
-    #[error("replay: recording {path} does not exist")]
-    Missing {
-        /// The resolved path.
-        path: PathBuf,
-    },
-    /// The labels file is not there.
-    #[error("replay: labels file {path} does not exist")]
-    MissingLabels {
-        /// The resolved path.
-        path: PathBuf,
-    },
-    /// A number out of its range.
-    #[error("replay: {0}")]
-    OutOfRange(#[from] OutOfRange),
+fn check_range(param: &str, value: f64, min: f64, max: f64) -> Result<(), ParamError> {
+    ParamError::check(param, value, Bounds::closed(min, max))
 }
 
-impl ReplayError {
-    /// The parameter at fault, as spelled in a config.
-    pub fn parameter(&self) -> &'static str {
-        match self {
-            Self::NoPath | Self::Missing { .. } => "path",
-            Self::MissingLabels { .. } => "labels",
-            Self::OutOfRange(OutOfRange { param, .. }) => param,
-        }
-    }
+/// Why a path parameter is refused.
+#[derive(Debug, Clone, Copy, thiserror::Error)]
+#[non_exhaustive]
+pub enum PathProblem {
+    /// No path was given.
+    #[error("a recording to replay is required")]
+    Required,
+    /// Nothing is there, or it is not a file.
+    #[error("no such file")]
+    Missing,
 }
 
 impl ReplayParams {
-    /// Checks the numbers and that the recording exists, resolving a relative `path` against
-    /// `base` (the launch config's folder); the resolved path replaces it.
-    pub fn resolve(&mut self, base: &Path) -> Result<(), ReplayError> {
-        if self.path.as_os_str().is_empty() {
-            return Err(ReplayError::NoPath);
-        }
-        OutOfRange::check("speed", self.speed, 0.001, 1000.0)?;
-        OutOfRange::check(
+    /// Checks the numbers.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        check_range("speed", self.speed, 0.001, 1000.0)?;
+        check_range(
             "max_in_flight_batches",
             self.max_in_flight_batches as f64,
             1.0,
             16.0,
         )?;
-        OutOfRange::check("start_offset_s", self.start_offset_s, 0.0, 1e9)?;
-        OutOfRange::check(
+        check_range("start_offset_s", self.start_offset_s, 0.0, 1e9)?;
+        check_range(
             "max_events_per_batch",
             self.max_events_per_batch as f64,
             1.0,
             predator_messages::MAX_EVENTS_PER_BATCH as f64,
         )?;
-        OutOfRange::check("max_batch_span_ms", self.max_batch_span_ms, 0.001, 1000.0)?;
-        OutOfRange::check("wait_for_readers", self.wait_for_readers as f64, 0.0, 8.0)?;
-        OutOfRange::check("wait_timeout_s", self.wait_timeout_s, 0.0, 3600.0)?;
+        check_range("max_batch_span_ms", self.max_batch_span_ms, 0.001, 1000.0)?;
+        check_range("wait_for_readers", self.wait_for_readers as f64, 0.0, 8.0)?;
+        check_range("wait_timeout_s", self.wait_timeout_s, 0.0, 3600.0)
+    }
+
+    /// Checks that the recording (and a labels file, when named) exists, resolving a relative
+    /// `path` against `base` (the launch config's folder); the resolved paths replace them.
+    pub fn resolve(&mut self, base: &Path) -> Result<(), ParamError> {
+        if self.path.as_os_str().is_empty() {
+            return Err(ParamError::unusable("path", "\"\"", PathProblem::Required));
+        }
         let path = base.join(&self.path);
         if !path.is_file() {
-            return Err(ReplayError::Missing { path });
+            return Err(ParamError::unusable(
+                "path",
+                path.display(),
+                PathProblem::Missing,
+            ));
         }
         self.path = std::fs::canonicalize(&path).unwrap_or(path);
         self.labels = match &self.labels {
             Some(l) => {
                 let l = base.join(l);
                 if !l.is_file() {
-                    return Err(ReplayError::MissingLabels { path: l });
+                    return Err(ParamError::unusable(
+                        "labels",
+                        l.display(),
+                        PathProblem::Missing,
+                    ));
                 }
                 Some(std::fs::canonicalize(&l).unwrap_or(l))
             }
@@ -160,24 +153,27 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(dir.join("r.aedat"), b"#!AER-DAT2.0\r\n").unwrap();
         let mut p = ReplayParams::default();
-        assert_eq!(p.resolve(&dir), Err(ReplayError::NoPath));
+        let e = p.resolve(&dir).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "path = \"\": a recording to replay is required"
+        );
         p.path = "nope.aedat".into();
-        assert!(matches!(p.resolve(&dir), Err(ReplayError::Missing { .. })));
+        let e = p.resolve(&dir).unwrap_err();
+        assert!(e.to_string().ends_with("nope.aedat: no such file"), "{e}");
         p.path = "r.aedat".into();
-        p.speed = 0.0;
-        assert_eq!(p.resolve(&dir).unwrap_err().parameter(), "speed");
-        p.speed = 2.0;
-        p.max_in_flight_batches = 0;
-        assert_eq!(
-            p.resolve(&dir).unwrap_err().parameter(),
-            "max_in_flight_batches"
-        );
-        p.max_in_flight_batches = 17;
-        assert_eq!(
-            p.resolve(&dir).unwrap_err().parameter(),
-            "max_in_flight_batches"
-        );
-        p.max_in_flight_batches = 4;
+        type Set = fn(&mut ReplayParams);
+        let table: [(Set, &str); 3] = [
+            (|p| p.speed = 0.0, "speed"),
+            (|p| p.max_in_flight_batches = 0, "max_in_flight_batches"),
+            (|p| p.max_in_flight_batches = 17, "max_in_flight_batches"),
+        ];
+        for (set, parameter) in table {
+            let mut bad = p.clone();
+            set(&mut bad);
+            assert_eq!(bad.validate().unwrap_err().parameter(), parameter);
+        }
+        p.validate().unwrap();
         p.resolve(&dir).unwrap();
         assert!(p.path.is_absolute());
         std::fs::remove_dir_all(&dir).unwrap();

@@ -47,7 +47,7 @@
 use predator_messages::{DvsEvent, BATCH_END_OF_STREAM};
 use serde::{Deserialize, Serialize};
 
-use crate::range::OutOfRange;
+use predator_runtime::{Bounds, ParamError};
 
 /// Largest mean event rate [`SyntheticParams::event_rate_hz`] accepts, in events/s.
 pub const MAX_EVENT_RATE_HZ: f64 = 50.0e6;
@@ -114,66 +114,18 @@ impl Default for SyntheticParams {
     }
 }
 
-/// Why [`SyntheticParams`] were refused; `param` is the field's name as a config writes it.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum SyntheticError {
-    /// The value is NaN or infinite.
-    #[error("synthetic sensor: `{param}` must be finite, not {value}")]
-    NotFinite {
-        /// The parameter.
-        param: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// The value must be greater than zero.
-    #[error("synthetic sensor: `{param}` must be greater than 0, not {value}")]
-    NotPositive {
-        /// The parameter.
-        param: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// The value is outside its range.
-    #[error("synthetic sensor: {0}")]
-    OutOfRange(#[from] OutOfRange),
-}
-
-impl SyntheticError {
-    /// The parameter at fault, as spelled in a config.
-    pub fn parameter(&self) -> &'static str {
-        match self {
-            Self::NotFinite { param, .. }
-            | Self::NotPositive { param, .. }
-            | Self::OutOfRange(OutOfRange { param, .. }) => param,
-        }
-    }
-}
-
-fn check_finite(param: &'static str, value: f64) -> Result<(), SyntheticError> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(SyntheticError::NotFinite { param, value })
-    }
-}
-
-fn check_range(param: &'static str, value: f64, min: f64, max: f64) -> Result<(), SyntheticError> {
-    check_finite(param, value)?;
-    Ok(OutOfRange::check(param, value, min, max)?)
+fn check_range(param: &str, value: f64, min: f64, max: f64) -> Result<(), ParamError> {
+    ParamError::check(param, value, Bounds::closed(min, max))
 }
 
 impl SyntheticParams {
     /// Checks every field against its documented range.
-    pub fn validate(&self) -> Result<(), SyntheticError> {
-        check_finite("event_rate_hz", self.event_rate_hz)?;
-        if self.event_rate_hz <= 0.0 {
-            return Err(SyntheticError::NotPositive {
-                param: "event_rate_hz",
-                value: self.event_rate_hz,
-            });
-        }
-        check_range("event_rate_hz", self.event_rate_hz, 0.0, MAX_EVENT_RATE_HZ)?;
+    pub fn validate(&self) -> Result<(), ParamError> {
+        ParamError::check(
+            "event_rate_hz",
+            self.event_rate_hz,
+            Bounds::positive(MAX_EVENT_RATE_HZ),
+        )?;
         check_range("noise_fraction", self.noise_fraction, 0.0, 1.0)?;
         check_range(
             "batch_period_ms",
@@ -390,7 +342,7 @@ pub struct SyntheticSource {
 
 impl SyntheticSource {
     /// A source at sensor time 0, or the first parameter that is out of range.
-    pub fn new(params: SyntheticParams) -> Result<Self, SyntheticError> {
+    pub fn new(params: SyntheticParams) -> Result<Self, ParamError> {
         params.validate()?;
         let mut seeder = SplitMix64(params.seed);
         let mut scene = SplitMix64(seeder.next_u64());
@@ -1249,32 +1201,32 @@ mod tests {
             assert_eq!(e.parameter(), name, "{e}");
             assert!(e.to_string().contains(name), "{e}");
         }
-        assert!(matches!(
-            bad(SyntheticParams {
-                event_rate_hz: 0.0,
-                ..params()
-            }),
-            SyntheticError::NotPositive { .. }
-        ));
-        assert!(matches!(
-            bad(SyntheticParams {
-                noise_fraction: f64::NAN,
-                ..params()
-            }),
-            SyntheticError::NotFinite { .. }
-        ));
-        assert_eq!(
-            bad(SyntheticParams {
-                batch_period_ms: 0.04,
-                ..params()
-            }),
-            SyntheticError::OutOfRange(OutOfRange {
-                param: "batch_period_ms",
-                value: 0.04,
-                min: MIN_BATCH_PERIOD_MS,
-                max: MAX_BATCH_PERIOD_MS
-            })
-        );
+        for (p, text) in [
+            (
+                SyntheticParams {
+                    event_rate_hz: 0.0,
+                    ..params()
+                },
+                "event_rate_hz = 0 is not a number in (0, ",
+            ),
+            (
+                SyntheticParams {
+                    noise_fraction: f64::NAN,
+                    ..params()
+                },
+                "noise_fraction = NaN is not a number in [0, 1]",
+            ),
+            (
+                SyntheticParams {
+                    batch_period_ms: 0.04,
+                    ..params()
+                },
+                "batch_period_ms = 0.04 is not a number in [0.05, ",
+            ),
+        ] {
+            let e = bad(p).to_string();
+            assert!(e.starts_with(text), "{e}");
+        }
         // The edges of the ranges are accepted.
         for p in [
             SyntheticParams {
@@ -1395,14 +1347,7 @@ mod tests {
         assert!(err.contains("sead"), "{err}");
         let mut bad: SensorParams =
             toml::from_str("source = \"synthetic\"\nnoise_fraction = 2.0\n").unwrap();
-        assert!(matches!(
-            bad.resolve(std::path::Path::new(".")),
-            Err(crate::SensorError::Synthetic(SyntheticError::OutOfRange(
-                OutOfRange {
-                    param: "noise_fraction",
-                    ..
-                }
-            )))
-        ));
+        let e = bad.resolve(std::path::Path::new(".")).unwrap_err();
+        assert_eq!(e.parameter(), "noise_fraction");
     }
 }

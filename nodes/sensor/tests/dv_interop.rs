@@ -14,8 +14,8 @@ use std::ops::ControlFlow;
 
 use common::{int, FrameData};
 use predator_messages::DvsEvent;
-use predator_sensor::aedat2::{ImuSample, Packet, SpecialEvent};
 use predator_sensor::aedat4::{Aedat4Reader, Compression, ParallelOptions, StreamKind};
+use predator_sensor::{ImuSample, Packet, SpecialEvent};
 use serde_json::Value;
 
 /// What the script handed to dv-processing, turned to what predator should read.

@@ -17,11 +17,11 @@ use std::time::{Duration, Instant};
 
 use common::{int, FrameData};
 use predator_messages::DvsEvent;
-use predator_sensor::aedat2::Packet;
 use predator_sensor::aedat4::{Compression, StreamKind};
 use predator_sensor::dvnet::{
     Backoff, DvNetClient, DvNetError, DvNetOptions, Reconnecting, Status,
 };
+use predator_sensor::Packet;
 use serde_json::Value;
 
 /// Longest a test waits for anything.

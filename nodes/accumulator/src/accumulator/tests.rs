@@ -55,17 +55,20 @@ fn new_validates_params_and_sensor_size() {
         side: 40,
         ..Default::default()
     };
+    let Err(e) = Accumulator::new(&bad, 240, 180) else {
+        panic!("side 40 accepted")
+    };
+    assert!(
+        matches!(&e, SetupError::Params(p) if p.parameter() == "side"),
+        "{e}"
+    );
     assert!(matches!(
-        Accumulator::new(&bad, 240, 180),
-        Err(ParamsError::Side { value: 40, .. })
-    ));
-    assert_eq!(
         Accumulator::new(&AccumulatorParams::default(), 0, 180).err(),
-        Some(ParamsError::SensorSize {
+        Some(SetupError::SensorSize {
             width: 0,
             height: 180
         })
-    );
+    ));
     let acc = davis(&AccumulatorParams::default());
     assert_eq!((acc.width(), acc.height(), acc.side()), (240, 180, 36));
     assert_eq!(acc.filter().dt_us(), 10_000);

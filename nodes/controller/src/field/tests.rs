@@ -337,11 +337,7 @@ fn each_bad_field_param_is_reported_by_name() {
     .expect_err("soft < hard");
     assert!(matches!(
         e,
-        ParamsError::Order {
-            relation: Relation::Above,
-            other: "safety_radius_m",
-            ..
-        }
+        ParamError::Order { relation: Relation::Above, ref other, .. } if other == "safety_radius_m"
     ));
     // Influence equal to the soft radius is allowed; min_speed_scale at its ends too.
     assert_eq!(

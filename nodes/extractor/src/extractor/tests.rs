@@ -62,7 +62,10 @@ fn new_rejects_invalid_params() {
         leaky_step: 0.0,
         ..Default::default()
     });
-    assert!(matches!(e, Err(ParamsError::LeakyStep { .. })));
+    assert_eq!(
+        e.err().map(|e| e.parameter().to_string()).as_deref(),
+        Some("leaky_step")
+    );
 }
 
 #[test]
@@ -473,4 +476,18 @@ fn the_first_bad_value_is_the_one_reported() {
         .push(&output(probs(&[(0, 1.0), (9, 0.0)]), 0, 0), 0)
         .is_ok());
     assert!(e.push(&output(probs(&[(0, -0.0)]), 0, 0), 0).is_ok());
+}
+
+#[test]
+fn sensor_time_going_backwards_is_a_new_recording_that_the_old_decisions_cannot_constrain() {
+    use predator_messages::{SIDE_CENTER, SIDE_NONE};
+    let mut e = extractor(ExtractorParams {
+        leaky_step: 1.0,
+        ..Default::default()
+    });
+    assert_eq!(pos(&mut e, certain(4), 10 * MS).side, SIDE_CENTER);
+    // Centre straight to "no prey" is refused while time runs forward...
+    assert_eq!(pos(&mut e, certain(9), 20 * MS).side, SIDE_CENTER);
+    // ... and accepted as the first decision of a new recording.
+    assert_eq!(pos(&mut e, certain(9), 5 * MS).side, SIDE_NONE);
 }

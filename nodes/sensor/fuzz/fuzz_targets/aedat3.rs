@@ -3,7 +3,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use predator_sensor::aedat2::Packet;
+use predator_sensor::Packet;
 use predator_sensor::aedat3::{Aedat3Options, Aedat3Reader};
 
 fuzz_target!(|data: &[u8]| {

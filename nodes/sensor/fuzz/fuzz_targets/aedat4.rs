@@ -3,7 +3,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use predator_sensor::aedat2::Packet;
+use predator_sensor::Packet;
 use predator_sensor::aedat4::{Aedat4Options, Aedat4Reader, ParallelOptions};
 
 fuzz_target!(|data: &[u8]| {

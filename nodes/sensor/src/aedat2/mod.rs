@@ -9,7 +9,8 @@
 //!
 //! ```
 //! use predator_messages::DvsEvent;
-//! use predator_sensor::aedat2::{Aedat2Reader, Aedat2Writer, Packet};
+//! use predator_sensor::aedat2::{Aedat2Reader, Aedat2Writer};
+//! use predator_sensor::Packet;
 //!
 //! let mut writer = Aedat2Writer::new(Vec::new()).unwrap();
 //! writer.write_events(&[DvsEvent::new(10, 3, 4, true), DvsEvent::new(20, 5, 6, false)]).unwrap();
@@ -90,7 +91,6 @@ mod frame;
 mod header;
 mod input;
 mod lines;
-mod packet;
 mod reader;
 mod writer;
 
@@ -101,6 +101,5 @@ mod tests_quirks;
 
 pub use error::{Aedat2Error, Aedat2WriteError};
 pub use header::{Aedat2Header, Chip, ShutterMode, MAX_HEADER_BYTES, MAX_HEADER_LINE};
-pub use packet::{ImuSample, Packet, SpecialEvent};
 pub use reader::{Aedat2Options, Aedat2Reader, Aedat2Stats, SkipCounts};
 pub use writer::Aedat2Writer;

@@ -9,7 +9,7 @@ use super::error::Aedat2Error;
 use super::frame::{ApsOutcome, FrameAssembler};
 use super::header::{parse_header, Aedat2Header, Chip, ShutterMode};
 use super::input::Input;
-use super::packet::{ImuSample, Packet, SpecialEvent};
+use crate::packet::{ImuSample, Packet, SpecialEvent};
 
 /// Most records one [`Aedat2Reader::next_packet`] call decodes, so that a body of skipped words
 /// cannot keep a call busy for long.

@@ -6,6 +6,7 @@ use std::io::{self, Read};
 use predator_messages::{ApsFrame, DvsEvent, Stamp, APS_MAX_PIXELS};
 
 use super::*;
+use crate::packet::{ImuSample, Packet, SpecialEvent};
 
 /// Everything a reader gave out, and how it ended.
 #[derive(Debug, Default)]

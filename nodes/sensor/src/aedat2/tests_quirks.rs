@@ -5,6 +5,7 @@ use predator_messages::DvsEvent;
 use super::address::{aps_word, dvs_word, imu_word, READOUT_RESET, READOUT_SIGNAL, SPECIAL_BIT};
 use super::tests::{drain, read_all};
 use super::*;
+use crate::packet::{ImuSample, Packet};
 
 /// A file of `header` bytes and `(address, timestamp)` records.
 fn file(header: &[u8], records: &[(u32, i32)]) -> Vec<u8> {

@@ -7,7 +7,7 @@ use predator_messages::{ApsFrame, DvsEvent};
 use super::address::{self, ADC_MAX, READOUT_RESET, READOUT_SIGNAL, SPECIAL_BIT};
 use super::error::Aedat2WriteError;
 use super::header::Chip;
-use super::packet::{ImuSample, SpecialEvent};
+use crate::packet::{ImuSample, SpecialEvent};
 
 /// Writes an AEDAT 2.0 file: a jAER header, then records.
 ///

@@ -5,10 +5,10 @@
 //! type. [`Aedat3Reader`] decodes a file of any size in memory bounded by its largest packet
 //! ([`Aedat3Options::max_packet_bytes`], 64 MiB by default) and by [`MAX_FRAMES_PER_PACKET`]
 //! decoded frames (a packet of more is refused), never panics whatever the bytes,
-//! and hands out the same [`Packet`](crate::aedat2::Packet) as the AEDAT 2.0 reader.
+//! and hands out the same [`Packet`](crate::packet::Packet) as the AEDAT 2.0 reader.
 //!
 //! ```no_run
-//! use predator_sensor::aedat2::Packet;
+//! use predator_sensor::Packet;
 //! use predator_sensor::aedat3::Aedat3Reader;
 //!
 //! let file = std::fs::File::open("recording.aedat").unwrap();

@@ -4,9 +4,9 @@ use std::io::{BufReader, Read};
 
 use predator_messages::{ApsFrame, DvsEvent, APS_MAX_PIXELS};
 
-use crate::aedat2::{ImuSample, Packet, SpecialEvent};
 use crate::aedat4::decode::{fill_rows_from_top, set_frame_info};
 use crate::io::{read_full, read_reusing};
+use crate::packet::{ImuSample, Packet, SpecialEvent};
 
 use super::error::Aedat3Error;
 use super::header::{parse_header, Aedat3Header};

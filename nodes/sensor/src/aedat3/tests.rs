@@ -4,7 +4,7 @@
 use predator_messages::{ApsFrame, DvsEvent};
 
 use super::*;
-use crate::aedat2::{ImuSample, Packet, SpecialEvent};
+use crate::packet::{ImuSample, Packet, SpecialEvent};
 
 /// The header lines cAER writes for a DAVIS240C, without the magic and end lines.
 pub(super) const DAVIS240: &[&str] = &[

@@ -2,7 +2,7 @@
 
 use super::tests::{header, sample_file, DAVIS240};
 use super::*;
-use crate::aedat2::Packet;
+use crate::packet::Packet;
 use crate::test_support::{mutate, Rng};
 
 /// Reads `bytes` as far as it goes; it must not panic.

@@ -8,7 +8,7 @@ use std::io::Read;
 use predator_messages::{ApsFrame, DvsEvent, Stamp, APS_MAX_PIXELS};
 use zstd::zstd_safe::DCtx;
 
-use crate::aedat2::{ImuSample, Packet, SpecialEvent};
+use crate::packet::{ImuSample, Packet, SpecialEvent};
 
 use super::error::Aedat4Error;
 use super::fb::{self, EventPacket, Frame, ImuPacket, TriggerPacket, EVENT_SIZE};

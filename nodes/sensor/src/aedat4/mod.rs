@@ -4,11 +4,11 @@
 //! streams, each a FlatBuffer that may be compressed. [`Aedat4Reader`] decodes a file of any
 //! size in memory bounded by its largest packet (at most [`Aedat4Options::max_packet_bytes`],
 //! 64 MiB by default), never panics whatever the bytes, and hands out the same
-//! [`Packet`](crate::aedat2::Packet) as the AEDAT 2.0 reader: DVS events in jAER coordinates,
+//! [`Packet`](crate::packet::Packet) as the AEDAT 2.0 reader: DVS events in jAER coordinates,
 //! APS frames, IMU samples, and triggers as special events.
 //!
 //! ```no_run
-//! use predator_sensor::aedat2::Packet;
+//! use predator_sensor::Packet;
 //! use predator_sensor::aedat4::Aedat4Reader;
 //!
 //! let file = std::fs::File::open("recording.aedat4").unwrap();

@@ -15,8 +15,8 @@ use std::io::{self, Cursor, Read};
 use std::ops::ControlFlow;
 use std::sync::mpsc;
 
-use crate::aedat2::Packet;
 use crate::io::read_full;
+use crate::packet::Packet;
 
 use super::decode::{decode, Aedat4Stats, PacketInfo, RawPacket, Scratch};
 use super::error::Aedat4Error;

@@ -2,7 +2,7 @@
 
 use std::io::{BufReader, Read};
 
-use crate::aedat2::Packet;
+use crate::packet::Packet;
 
 use super::decode::{decode, Aedat4Stats, PacketInfo, RawPacket, Scratch};
 use super::error::Aedat4Error;

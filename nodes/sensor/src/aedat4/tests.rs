@@ -7,7 +7,7 @@ use flatbuffers::{FlatBufferBuilder, WIPOffset};
 use predator_messages::{ApsFrame, DvsEvent, APS_MAX_PIXELS};
 
 use super::*;
-use crate::aedat2::{ImuSample, Packet, SpecialEvent};
+use crate::packet::{ImuSample, Packet, SpecialEvent};
 
 /// An IOHeader FlatBuffer (size-prefixed, identifier `IOHE`).
 pub(crate) fn io_header(compression: i32, table: i64, xml: &str) -> Vec<u8> {

@@ -4,7 +4,7 @@ use super::tests::{
     events_fb, file, frame_fb, io_header, read_all, sample_packets, stream_xml, STREAMS,
 };
 use super::*;
-use crate::aedat2::Packet;
+use crate::packet::Packet;
 use crate::test_support::{mutate, Rng};
 
 /// The error `Aedat4Reader::new` gives for `bytes`.

@@ -4,9 +4,9 @@ use std::io::{ErrorKind, Read};
 use std::net::{SocketAddr, TcpStream};
 use std::time::{Duration, Instant};
 
-use crate::aedat2::Packet;
 use crate::aedat4::decode::{decode, PacketInfo, RawPacket, Scratch};
 use crate::aedat4::{parse_io_header, Aedat4Error, Aedat4Header, Aedat4Stats};
+use crate::packet::Packet;
 
 use super::{DvNetError, DvNetOptions};
 

@@ -3,8 +3,8 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use crate::aedat2::Packet;
 use crate::aedat4::{Aedat4Header, Aedat4Stats};
+use crate::packet::Packet;
 
 use super::{DvNetClient, DvNetError, DvNetOptions};
 

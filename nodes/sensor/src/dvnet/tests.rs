@@ -9,9 +9,9 @@ use std::time::{Duration, Instant};
 use predator_messages::DvsEvent;
 
 use super::*;
-use crate::aedat2::Packet;
 use crate::aedat4::tests::{compress, events_fb, io_header, stream_xml};
 use crate::aedat4::{Aedat4Error, Compression};
+use crate::packet::Packet;
 
 /// Longest any test waits for anything.
 const DEADLINE: Duration = Duration::from_secs(10);

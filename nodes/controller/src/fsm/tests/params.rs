@@ -2,9 +2,9 @@
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_3, PI};
 
-use crate::error::{ParamsError, Relation};
 use crate::field::FieldParams;
 use crate::fsm::{Controller, FsmParams, SafetyParams};
+use predator_runtime::{ParamError, Relation};
 
 #[test]
 fn default_fsm_and_safety_params_are_the_documented_ones_and_valid() {
@@ -207,11 +207,11 @@ fn each_bad_fsm_param_is_reported_by_name() {
     .expect_err("too fast");
     assert_eq!(
         e,
-        ParamsError::Order {
-            parameter: "wander_linear_mps",
+        ParamError::Order {
+            parameter: "wander_linear_mps".into(),
             value: 1.6,
             relation: Relation::AtMost,
-            other: "max_linear_mps",
+            other: "max_linear_mps".into(),
             other_value: 1.5
         }
     );

@@ -1,4 +1,7 @@
-//! What one call of [`super::Aedat2Reader::next_packet`] hands out.
+//! What every source's reader hands out, whatever the format: one call of
+//! [`Aedat2Reader::next_packet`](crate::aedat2::Aedat2Reader::next_packet), the AEDAT 3.1 and
+//! 4.0 readers' and the DV network client's gives a [`Packet`] of DVS events in jAER
+//! coordinates, APS frames, IMU samples and special events.
 
 use predator_messages::{ApsFrame, DvsEvent};
 
@@ -98,7 +101,7 @@ pub struct SpecialEvent {
 
 /// The decoded content of a stretch of an AEDAT 2.0 body, in file order within each kind.
 ///
-/// Reuse one packet across calls: [`super::Aedat2Reader::next_packet`] clears it first and keeps
+/// Reuse one packet across calls: [`crate::aedat2::Aedat2Reader::next_packet`] clears it first and keeps
 /// the allocations (the boxes of frames it takes back are reused for later frames).
 #[derive(Debug, Default)]
 pub struct Packet {
