@@ -38,7 +38,12 @@ pub use packet::{ImuSample, Packet, SpecialEvent};
 pub use replay::{Pacing, PathProblem, ReplayParams};
 pub use synthetic::{BatchInfo, SyntheticParams, SyntheticSource, TargetBox};
 
-use predator_runtime::{ParamError, StageParams};
+use predator_runtime::{Bounds, ParamError, StageParams};
+
+/// The sources' range check: `value` in `min..=max` (NaN and infinities never are).
+pub(crate) fn check_range(param: &str, value: f64, min: f64, max: f64) -> Result<(), ParamError> {
+    ParamError::check(param, value, Bounds::closed(min, max))
+}
 
 use serde::{Deserialize, Serialize};
 

@@ -5,7 +5,8 @@ use std::net::SocketAddr;
 
 use serde::{Deserialize, Serialize};
 
-use predator_runtime::{Bounds, ParamError};
+use crate::check_range;
+use predator_runtime::ParamError;
 
 /// Parameters of the live DV network source.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -53,10 +54,6 @@ fn address(param: &str, value: &str) -> Result<SocketAddr, ParamError> {
 #[derive(Debug, thiserror::Error)]
 #[error("not an address like 127.0.0.1:7777 ({0})")]
 pub struct AddressError(#[source] std::net::AddrParseError);
-
-fn check_range(param: &str, value: f64, min: f64, max: f64) -> Result<(), ParamError> {
-    ParamError::check(param, value, Bounds::closed(min, max))
-}
 
 impl DvTcpParams {
     /// The checked addresses: events, and frames if any.

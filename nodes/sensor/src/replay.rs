@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use predator_runtime::{Bounds, ParamError};
+use crate::check_range;
+use predator_runtime::ParamError;
 
 /// Parameters of `source = "aedat"`: replay a recording, AEDAT 2.0 (jAER, as PRED18 ships),
 /// 3.1 or 4.0.
@@ -70,10 +71,6 @@ pub enum Pacing {
     /// (each publishes how far it has got on `dvs/credit`) is at most `max_in_flight_batches`
     /// behind. Probes do not count. Nothing is lost, whatever the machine's speed.
     Pipeline,
-}
-
-fn check_range(param: &str, value: f64, min: f64, max: f64) -> Result<(), ParamError> {
-    ParamError::check(param, value, Bounds::closed(min, max))
 }
 
 /// Why a path parameter is refused.

@@ -47,6 +47,7 @@
 use predator_messages::{DvsEvent, BATCH_END_OF_STREAM};
 use serde::{Deserialize, Serialize};
 
+use crate::check_range;
 use predator_runtime::{Bounds, ParamError};
 
 /// Largest mean event rate [`SyntheticParams::event_rate_hz`] accepts, in events/s.
@@ -112,10 +113,6 @@ impl Default for SyntheticParams {
             max_events_per_batch: 8192,
         }
     }
-}
-
-fn check_range(param: &str, value: f64, min: f64, max: f64) -> Result<(), ParamError> {
-    ParamError::check(param, value, Bounds::closed(min, max))
 }
 
 impl SyntheticParams {
