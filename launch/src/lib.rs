@@ -22,7 +22,6 @@ pub mod report;
 pub mod restart;
 pub mod stages;
 pub mod supervisor;
-pub mod truth;
 
 /// Runs one parsed command line.
 pub fn run(cli: cli::Cli) -> anyhow::Result<()> {

@@ -252,6 +252,91 @@ impl Describe for predator_messages::GroundTruth {
         out.insert("width_px".into(), json!(self.width_px));
         out.insert("height_px".into(), json!(self.height_px));
         out.insert("valid_for_us".into(), json!(self.valid_for_us));
+        // NaN (unknown) becomes null in JSON.
+        out.insert("bearing_deg".into(), finite(self.bearing_deg));
+        out.insert("distance_m".into(), finite(self.distance_m));
+    }
+}
+
+fn body_kind(kind: u8) -> &'static str {
+    match kind {
+        predator_messages::BODY_PREDATOR => "predator",
+        predator_messages::BODY_PREY => "prey",
+        predator_messages::BODY_PERSON => "person",
+        _ => "unknown",
+    }
+}
+
+impl Describe for predator_messages::WorldState {
+    fn stamp(&self) -> Stamp {
+        self.stamp
+    }
+    fn summary(&self) -> String {
+        let Some(bodies) = self.bodies() else {
+            return format!("malformed: {} bodies", self.body_count);
+        };
+        let list: Vec<String> = bodies
+            .iter()
+            .map(|b| {
+                format!(
+                    "{} ({:.2}, {:.2}) {:.0} deg",
+                    body_kind(b.kind),
+                    b.x_m,
+                    b.y_m,
+                    b.yaw_rad.to_degrees()
+                )
+            })
+            .collect();
+        format!(
+            "t={:.3} s {}",
+            self.sim_time_us as f64 / 1e6,
+            list.join(", ")
+        )
+    }
+    fn fields(&self, out: &mut Map<String, Value>) {
+        out.insert("sim_time_us".into(), json!(self.sim_time_us));
+        let bodies: Vec<Value> = self
+            .bodies()
+            .unwrap_or(&[])
+            .iter()
+            .map(|b| {
+                json!({
+                    "kind": body_kind(b.kind), "x_m": b.x_m, "y_m": b.y_m, "yaw_rad": b.yaw_rad,
+                    "vx_mps": b.vx_mps, "vy_mps": b.vy_mps, "wz_radps": b.wz_radps,
+                })
+            })
+            .collect();
+        out.insert("bodies".into(), Value::Array(bodies));
+        out.insert("obstacles".into(), json!(self.obstacle_count));
+    }
+}
+
+impl Describe for predator_messages::ChaseSummary {
+    fn stamp(&self) -> Stamp {
+        self.stamp
+    }
+    fn summary(&self) -> String {
+        format!(
+            "t={:.1} s captures={} collisions={} predator drove {:.1} m",
+            self.sim_time_us as f64 / 1e6,
+            self.captures,
+            self.collisions,
+            self.predator_distance_m
+        )
+    }
+    fn fields(&self, out: &mut Map<String, Value>) {
+        out.insert("sim_time_us".into(), json!(self.sim_time_us));
+        out.insert("captures".into(), json!(self.captures));
+        out.insert("collisions".into(), json!(self.collisions));
+        out.insert(
+            "predator_distance_m".into(),
+            json!(self.predator_distance_m),
+        );
+        let listed = (self.listed_captures as usize).min(self.time_to_capture_s.len());
+        out.insert(
+            "time_to_capture_s".into(),
+            json!(&self.time_to_capture_s[..listed]),
+        );
     }
 }
 

@@ -60,6 +60,12 @@ pub const STAGES: &[BuiltinStage] = &[
         run: predator_accumulator::node::run,
     },
     BuiltinStage {
+        name: "oracle",
+        about: "perfect perception: CNN outputs from the ground truth (the controller's upper bound)",
+        check_params: check::<predator_oracle::OracleParams>,
+        run: predator_oracle::node::run,
+    },
+    BuiltinStage {
         name: "extractor",
         about: "turns CNN outputs into the prey's angle and distance (PRED18's analog and digital decisions)",
         check_params: check::<predator_extractor::ExtractorParams>,

@@ -68,5 +68,8 @@ mod tests {
         assert_eq!(core::mem::size_of::<DvsEvent>(), 16);
         assert_eq!(core::mem::size_of::<Stamp>(), 32);
         assert_eq!(core::mem::align_of::<CnnInput>(), 8);
+        assert_eq!(core::mem::size_of::<GroundTruth>(), 80);
+        assert_eq!(core::mem::size_of::<BodyState>(), 56);
+        assert_eq!(core::mem::size_of::<Obstacle>(), 48);
     }
 }

@@ -99,8 +99,10 @@ pub struct EventCredit {
 
 /// Where the prey really is, from a recording's TargetLabeler file or the simulator: published
 /// by the sensor beside the events, time-aligned with them, for evaluation and training tools.
+///
+/// Version 2 adds the true bearing and distance, which the simulator knows and labels do not.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("predator::v1::GroundTruth")]
+#[type_name("predator::v2::GroundTruth")]
 #[repr(C)]
 pub struct GroundTruth {
     /// Sequence and origin; `origin_t_us` is the label's time.
@@ -123,6 +125,11 @@ pub struct GroundTruth {
     pub height_px: f32,
     /// How long the label stays valid after its time, in µs.
     pub valid_for_us: i64,
+    /// True bearing of the prey's centre from the camera's axis in degrees, positive to the
+    /// right; NaN when unknown (a label file) or not visible.
+    pub bearing_deg: f32,
+    /// True distance from the camera to the prey's centre in metres; NaN when unknown.
+    pub distance_m: f32,
 }
 
 /// Flag in [`EventBatchHeader::flags`]: the source has no more data (end of a recording).
@@ -380,3 +387,172 @@ pub const STOP_SCAN_DEAD: u8 = 2;
 pub const FSM_NAMES: [&str; 5] = ["avoid", "wander", "approach", "goal_achieved", "safe_stop"];
 /// Names of the `STOP_*` reasons, by value.
 pub const STOP_NAMES: [&str; 3] = ["none", "perception_dead", "scan_dead"];
+
+/// Most bodies a [`WorldState`] holds: the two robots and up to eight people.
+pub const WORLD_MAX_BODIES: usize = 10;
+/// Most static obstacles a [`WorldState`] holds.
+pub const WORLD_MAX_OBSTACLES: usize = 32;
+
+/// [`BodyState::kind`]: the predator robot (the one with the camera and the laser).
+pub const BODY_PREDATOR: u8 = 0;
+/// [`BodyState::kind`]: the prey robot.
+pub const BODY_PREY: u8 = 1;
+/// [`BodyState::kind`]: a walking person (a vertical cylinder).
+pub const BODY_PERSON: u8 = 2;
+
+/// [`Obstacle::kind`]: a box.
+pub const OBSTACLE_BOX: u8 = 0;
+/// [`Obstacle::kind`]: a vertical cylinder.
+pub const OBSTACLE_CYLINDER: u8 = 1;
+
+/// One moving body of the simulated world. World frame: metres, the arena's inner walls span
+/// `0..arena_width_m` in x and `0..arena_depth_m` in y, yaw counter-clockwise from +x.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("predator::v1::BodyState")]
+#[repr(C)]
+pub struct BodyState {
+    /// One of the `BODY_*` constants.
+    pub kind: u8,
+    /// Zero.
+    pub reserved: [u8; 7],
+    /// Centre of the footprint, x in m.
+    pub x_m: f64,
+    /// Centre of the footprint, y in m.
+    pub y_m: f64,
+    /// Heading in rad, counter-clockwise from +x, in (-pi, pi].
+    pub yaw_rad: f64,
+    /// Forward velocity in the body frame, m/s.
+    pub vx_mps: f32,
+    /// Leftward velocity in the body frame, m/s.
+    pub vy_mps: f32,
+    /// Angular velocity, rad/s counter-clockwise.
+    pub wz_radps: f32,
+    /// Footprint length along the heading in m (a person: the diameter).
+    pub length_m: f32,
+    /// Footprint width in m (a person: the diameter).
+    pub width_m: f32,
+    /// Height in m.
+    pub height_m: f32,
+}
+
+/// One static obstacle of the simulated world.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("predator::v1::Obstacle")]
+#[repr(C)]
+pub struct Obstacle {
+    /// [`OBSTACLE_BOX`] or [`OBSTACLE_CYLINDER`].
+    pub kind: u8,
+    /// Zero.
+    pub reserved: [u8; 7],
+    /// Centre, x in m.
+    pub x_m: f64,
+    /// Centre, y in m.
+    pub y_m: f64,
+    /// A box's yaw in rad (0 for a cylinder).
+    pub yaw_rad: f64,
+    /// A box's half size along its own x in m; a cylinder's radius.
+    pub half_x_m: f32,
+    /// A box's half size along its own y in m; a cylinder's radius.
+    pub half_y_m: f32,
+    /// Height in m.
+    pub height_m: f32,
+    /// Zero.
+    pub reserved2: u32,
+}
+
+/// The state of the simulated world at one step: published by the world stage on `sim/world`
+/// at least 500 times per simulated second; the simulated camera renders from it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("predator::v1::WorldState")]
+#[repr(C)]
+pub struct WorldState {
+    /// Sequence and origin; `origin_t_us` is the simulation time.
+    pub stamp: Stamp,
+    /// Simulation time in µs since the world started.
+    pub sim_time_us: i64,
+    /// Inner width of the arena (x) in m.
+    pub arena_width_m: f32,
+    /// Inner depth of the arena (y) in m.
+    pub arena_depth_m: f32,
+    /// Wall height in m.
+    pub wall_height_m: f32,
+    /// Bodies in use in `bodies` (the predator first, then the prey, then people).
+    pub body_count: u32,
+    /// Obstacles in use in `obstacles`.
+    pub obstacle_count: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// The moving bodies; the first `body_count` are used.
+    pub bodies: [BodyState; WORLD_MAX_BODIES],
+    /// The static obstacles; the first `obstacle_count` are used.
+    pub obstacles: [Obstacle; WORLD_MAX_OBSTACLES],
+}
+
+impl WorldState {
+    /// The bodies in use, or `None` when `body_count` is out of range (a malformed message).
+    pub fn bodies(&self) -> Option<&[BodyState]> {
+        let n = self.body_count as usize;
+        (n <= WORLD_MAX_BODIES).then(|| &self.bodies[..n])
+    }
+
+    /// The obstacles in use, or `None` when `obstacle_count` is out of range.
+    pub fn obstacles(&self) -> Option<&[Obstacle]> {
+        let n = self.obstacle_count as usize;
+        (n <= WORLD_MAX_OBSTACLES).then(|| &self.obstacles[..n])
+    }
+}
+
+/// Most capture times a [`ChaseSummary`] lists.
+pub const CHASE_MAX_CAPTURES: usize = 256;
+
+/// The score of the chase so far, from the world stage on `sim/chase`: published once a
+/// simulated second and at every capture, so the newest one is the whole story.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("predator::v1::ChaseSummary")]
+#[repr(C)]
+pub struct ChaseSummary {
+    /// Sequence and origin; `origin_t_us` is the simulation time.
+    pub stamp: Stamp,
+    /// Simulation time in µs.
+    pub sim_time_us: i64,
+    /// Captures so far.
+    pub captures: u32,
+    /// Collisions so far, every body (one per contact episode).
+    pub collisions: u32,
+    /// Collisions of the predator.
+    pub predator_collisions: u32,
+    /// Capture times listed in `time_to_capture_s` (at most [`CHASE_MAX_CAPTURES`]).
+    pub listed_captures: u32,
+    /// Distance the predator drove, in m.
+    pub predator_distance_m: f64,
+    /// The prey's behaviour: 0 waypoints, 1 wander, 2 evasive.
+    pub prey_behaviour: u8,
+    /// Zero.
+    pub reserved: [u8; 3],
+    /// The prey's speed parameter in m/s.
+    pub prey_speed_mps: f32,
+    /// Time from each chase's start (or the prey's respawn) to its capture, in s.
+    pub time_to_capture_s: [f32; CHASE_MAX_CAPTURES],
+}
+
+impl Default for ChaseSummary {
+    /// All zero (arrays this long have no derived `Default`).
+    fn default() -> Self {
+        Self {
+            stamp: Stamp::default(),
+            sim_time_us: 0,
+            captures: 0,
+            collisions: 0,
+            predator_collisions: 0,
+            listed_captures: 0,
+            predator_distance_m: 0.0,
+            prey_behaviour: 0,
+            reserved: [0; 3],
+            prey_speed_mps: 0.0,
+            time_to_capture_s: [0.0; CHASE_MAX_CAPTURES],
+        }
+    }
+}
+
+/// Names of [`ChaseSummary::prey_behaviour`], by value.
+pub const PREY_BEHAVIOUR_NAMES: [&str; 3] = ["waypoints", "wander", "evasive"];

@@ -22,9 +22,9 @@ use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
 
 use crate::{
-    ApsFrame, CnnInput, CnnOutput, ControllerState, DvsEvent, EventBatchHeader, EventCredit,
-    GroundTruth, NodeStats, PreyPosition, TopicQos, APS_QOS, CREDIT_QOS, EVENTS_QOS, STAGE_QOS,
-    STATS_QOS,
+    ApsFrame, ChaseSummary, CnnInput, CnnOutput, ControllerState, DvsEvent, EventBatchHeader,
+    EventCredit, GroundTruth, NodeStats, PreyPosition, TopicQos, WorldState, APS_QOS, CREDIT_QOS,
+    EVENTS_QOS, STAGE_QOS, STATS_QOS,
 };
 
 /// A topic whose samples are `T` (a fixed-size payload, or `[E]` for a slice of `E`) with the
@@ -118,6 +118,10 @@ pub const CNN_OUTPUT: Topic<CnnOutput> = Topic::new("cnn/output", STAGE_QOS);
 pub const PREY_POSITION: Topic<PreyPosition> = Topic::new("prey/position", STAGE_QOS);
 /// Controller state, from the controller.
 pub const CONTROLLER_STATE: Topic<ControllerState> = Topic::new("controller/state", STAGE_QOS);
+/// The simulated world's state, from the world stage (at least 500 per simulated second).
+pub const SIM_WORLD: Topic<WorldState> = Topic::new("sim/world", STAGE_QOS);
+/// The chase's score so far, from the world stage.
+pub const SIM_CHASE: Topic<ChaseSummary> = Topic::new("sim/chase", STAGE_QOS);
 /// Counters of every node, about once a second.
 pub const NODE_STATS: Topic<NodeStats> = Topic::new("runtime/stats", STATS_QOS);
 
@@ -147,7 +151,7 @@ pub const ALL: &[TopicInfo] = &[
     },
     row(APS_FRAMES.name, "predator::v1::ApsFrame", APS_QOS),
     row(DVS_CREDIT.name, "predator::v1::EventCredit", CREDIT_QOS),
-    row(GROUND_TRUTH.name, "predator::v1::GroundTruth", STAGE_QOS),
+    row(GROUND_TRUTH.name, "predator::v2::GroundTruth", STAGE_QOS),
     row(CNN_INPUT.name, "predator::v1::CnnInput", STAGE_QOS),
     row(CNN_OUTPUT.name, "predator::v1::CnnOutput", STAGE_QOS),
     row(PREY_POSITION.name, "predator::v1::PreyPosition", STAGE_QOS),
@@ -156,6 +160,8 @@ pub const ALL: &[TopicInfo] = &[
         "predator::v1::ControllerState",
         STAGE_QOS,
     ),
+    row(SIM_WORLD.name, "predator::v1::WorldState", STAGE_QOS),
+    row(SIM_CHASE.name, "predator::v1::ChaseSummary", STAGE_QOS),
     row(NODE_STATS.name, "predator::v1::NodeStats", STATS_QOS),
 ];
 
@@ -189,6 +195,8 @@ mod tests {
             (CNN_OUTPUT.name, fixed(CNN_OUTPUT)),
             (PREY_POSITION.name, fixed(PREY_POSITION)),
             (CONTROLLER_STATE.name, fixed(CONTROLLER_STATE)),
+            (SIM_WORLD.name, fixed(SIM_WORLD)),
+            (SIM_CHASE.name, fixed(SIM_CHASE)),
             (NODE_STATS.name, fixed(NODE_STATS)),
         ];
         assert_eq!(constants.len(), ALL.len());

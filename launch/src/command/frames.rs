@@ -15,7 +15,7 @@ use std::path::PathBuf;
 
 use crate::config::{self, NodeKind};
 use crate::images::{self, Grid};
-use crate::truth::{self, SizeThresholds};
+use predator_oracle::truth::{self, SizeThresholds};
 
 /// Inputs shown in grid.png.
 const GRID_TILES: usize = 100;

@@ -18,8 +18,8 @@ use iceoryx2::service::static_config::message_type_details::{
 use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use iceoryx2::service::Service as _;
 use predator_messages::{
-    topic_of, ApsFrame, CnnInput, CnnOutput, ControllerState, DvsEvent, EventBatchHeader,
-    EventCredit, GroundTruth, NodeStats, PreyPosition,
+    topic_of, ApsFrame, ChaseSummary, CnnInput, CnnOutput, ControllerState, DvsEvent,
+    EventBatchHeader, EventCredit, GroundTruth, NodeStats, PreyPosition, WorldState,
 };
 use predator_runtime::{clock, Instance, Payload};
 
@@ -278,7 +278,9 @@ pub fn echo(instance: &Instance, service: &str, opts: &ProbeArgs) -> anyhow::Res
         ControllerState,
         NodeStats,
         GroundTruth,
-        EventCredit
+        EventCredit,
+        WorldState,
+        ChaseSummary
     );
     bail!("the probe does not know the type `{type_name}` of `{topic}`")
 }

@@ -1,8 +1,8 @@
 //! Which message types the ports carry, and how to reach their stamp.
 
 use predator_messages::{
-    ApsFrame, CnnInput, CnnOutput, ControllerState, EventCredit, GroundTruth, NodeStats,
-    PreyPosition, Stamp,
+    ApsFrame, ChaseSummary, CnnInput, CnnOutput, ControllerState, EventCredit, GroundTruth,
+    NodeStats, PreyPosition, Stamp, WorldState,
 };
 
 /// A fixed-size message the runtime can publish in place.
@@ -39,5 +39,7 @@ payload!(
     ControllerState,
     NodeStats,
     GroundTruth,
-    EventCredit
+    EventCredit,
+    WorldState,
+    ChaseSummary
 );

@@ -171,6 +171,9 @@ fn publish_truth(
                 width_px: label.target.map_or(0.0, |t| t.width as f32),
                 height_px: label.target.map_or(0.0, |t| t.height as f32),
                 valid_for_us,
+                // A label file knows the box, not the geometry.
+                bearing_deg: f32::NAN,
+                distance_m: f32::NAN,
             }
         })
         .map(|_| ())

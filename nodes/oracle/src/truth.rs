@@ -1,4 +1,4 @@
-//! The CNN's target class of a labelled moment, from a TargetLabeler label.
+//! The CNN's target class of a labelled moment, from a TargetLabeler label or the simulator.
 //!
 //! PRED18 trains on 10 classes: L/C/R x S/M/XL, plus N (no prey). The mapping from a label box
 //! to a class is [inferred] (the paper does not give it exactly): the side is the third of the
