@@ -173,6 +173,104 @@ pub fn load(path: &Path) -> Result<LaunchConfig, ConfigError> {
     parse(path, &read(path)?)
 }
 
+/// Changes to a launch config for one run (`launch --seed N --set key=value`), applied to the
+/// file's keys before the whole config is checked as usual, so an unknown key is refused by name
+/// exactly as in the file.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Overrides {
+    /// Every node parameter called `seed` that the config sets is set to this.
+    pub seed: Option<u64>,
+    /// Dotted keys and their values (TOML values; text that is not one is taken as a string).
+    pub sets: Vec<(String, String)>,
+}
+
+impl Overrides {
+    /// Parses one `--set` argument, `dotted.key=value`.
+    pub fn parse_set(arg: &str) -> Result<(String, String), String> {
+        let (key, value) = arg
+            .split_once('=')
+            .ok_or_else(|| format!("`{arg}` is not KEY=VALUE (e.g. nodes.world.params.seed=3)"))?;
+        let key = key.trim();
+        if key.is_empty() || key.split('.').any(str::is_empty) {
+            return Err(format!("`{key}` is not a dotted key"));
+        }
+        Ok((key.to_string(), value.trim().to_string()))
+    }
+
+    fn is_empty(&self) -> bool {
+        self.seed.is_none() && self.sets.is_empty()
+    }
+}
+
+/// Reads the launch config at `path`, applies `overrides`, and checks the result. With
+/// overrides, errors name the file as `PATH (with --set/--seed)`: their lines are those of the
+/// changed config.
+pub fn load_with(path: &Path, overrides: &Overrides) -> Result<LaunchConfig, ConfigError> {
+    let text = read(path)?;
+    if overrides.is_empty() {
+        return parse(path, &text);
+    }
+    let refuse = |key: &str, message: String| ConfigError {
+        path: path.display().to_string(),
+        line: 1,
+        column: 1,
+        key: key.to_string(),
+        message,
+    };
+    let mut doc: toml::Table =
+        toml::from_str(&text).map_err(|e| refuse("(document)", e.message().to_string()))?;
+    if let Some(seed) = overrides.seed {
+        let mut seeded = 0;
+        if let Some(nodes) = doc.get_mut("nodes").and_then(|n| n.as_table_mut()) {
+            for (_, node) in nodes.iter_mut() {
+                let params = node.get_mut("params").and_then(|p| p.as_table_mut());
+                if let Some(slot) = params.and_then(|p| p.get_mut("seed")) {
+                    *slot = toml::Value::Integer(seed as i64);
+                    seeded += 1;
+                }
+            }
+        }
+        if seeded == 0 {
+            return Err(refuse(
+                "--seed",
+                "no node of this config sets a `seed` parameter".into(),
+            ));
+        }
+    }
+    for (key, value) in &overrides.sets {
+        let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.clone()));
+        let parts: Vec<&str> = key.split('.').collect();
+        let (last, parents) = parts
+            .split_last()
+            .ok_or_else(|| refuse(key, "empty key".into()))?;
+        let mut table = &mut doc;
+        for (i, part) in parents.iter().enumerate() {
+            let entry = table
+                .entry(part.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table = entry.as_table_mut().ok_or_else(|| {
+                refuse(
+                    &parts[..=i].join("."),
+                    format!("--set {key}: `{}` is not a table", parts[..=i].join(".")),
+                )
+            })?;
+        }
+        table.insert(last.to_string(), value);
+    }
+    let changed = toml::to_string(&doc).map_err(|e| refuse("(document)", e.to_string()))?;
+    // Relative paths in the config still resolve against the file's folder.
+    let label = PathBuf::from(format!("{} (with --set/--seed)", path.display()));
+    let mut cfg = parse(
+        &path.parent().unwrap_or(Path::new(".")).join(label),
+        &changed,
+    )?;
+    cfg.path = path.to_path_buf();
+    Ok(cfg)
+}
+
 /// The text of the file at `path`, or an error at its line 1.
 fn read(path: &Path) -> Result<String, ConfigError> {
     std::fs::read_to_string(path).map_err(|e| ConfigError {
@@ -596,6 +694,66 @@ event_rate_hz = 1000.0
 [nodes.accumulator]
 stage = "accumulator"
 "#;
+
+    #[test]
+    fn overrides_change_keys_and_seeds_and_refuse_unknown_keys_by_name() {
+        let dir = std::env::temp_dir().join(format!("predator-overrides-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("o.toml");
+        std::fs::write(
+            &path,
+            "name = \"o1\"\n[nodes.sensor]\nstage = \"sensor\"\n[nodes.sensor.params]\n\
+             source = \"synthetic\"\nseed = 1\n[nodes.accumulator]\nstage = \"accumulator\"\n",
+        )
+        .unwrap();
+        let sets = |pairs: &[&str]| Overrides {
+            seed: Some(7),
+            sets: pairs
+                .iter()
+                .map(|p| Overrides::parse_set(p).unwrap())
+                .collect(),
+        };
+        let cfg = load_with(
+            &path,
+            &sets(&["nodes.accumulator.params.side=54", "name=o2"]),
+        )
+        .unwrap();
+        assert_eq!(cfg.name, "o2");
+        assert_eq!(cfg.path, path);
+        let params = |n: &str| cfg.node(n).unwrap().params_json.clone();
+        assert!(
+            params("sensor").contains("\"seed\":7"),
+            "{}",
+            params("sensor")
+        );
+        assert!(
+            params("accumulator").contains("\"side\":54"),
+            "{}",
+            params("accumulator")
+        );
+        let e = load_with(&path, &sets(&["nodes.accumulator.params.sides=54"])).unwrap_err();
+        assert_eq!(e.key, "nodes.accumulator.params.sides", "{e}");
+        assert!(e.path.contains("--set"), "{e}");
+        let e = load_with(&path, &sets(&["nodes.accumulator.params.side=40"])).unwrap_err();
+        assert_eq!(e.key, "nodes.accumulator.params.side", "{e}");
+        assert!(Overrides::parse_set("no-equals").is_err());
+        assert!(Overrides::parse_set("a..b=1").is_err());
+        std::fs::write(
+            &path,
+            "name = \"o3\"\n[nodes.accumulator]\nstage = \"accumulator\"\n",
+        )
+        .unwrap();
+        let e = load_with(
+            &path,
+            &Overrides {
+                seed: Some(1),
+                sets: vec![],
+            },
+        )
+        .unwrap_err();
+        assert_eq!(e.key, "--seed");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn a_good_config_keeps_file_order_and_defaults() {

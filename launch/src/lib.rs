@@ -9,6 +9,7 @@
 //! - [`command`]: one module per subcommand, each with its flags; [`cli`]: the list of them.
 #![warn(missing_docs)]
 
+pub mod chase;
 pub mod cleanup;
 pub mod cli;
 pub mod command;

@@ -130,15 +130,27 @@ pub fn format_us(us: f32) -> String {
     }
 }
 
-/// Prints the final report of a launch.
-pub fn print(instance: &str, ran: Duration, nodes: &[NodeStatus], json: bool) {
+/// Prints the final report of a launch; a simulated run adds its chase, perception and
+/// latency sections.
+pub fn print(
+    instance: &str,
+    ran: Duration,
+    nodes: &[NodeStatus],
+    chase: Option<&crate::chase::ChaseRecorder>,
+    json: bool,
+) {
     if json {
         let lines: Vec<_> = nodes.iter().map(NodeLine::of).collect();
-        let v = serde_json::json!({
+        let mut v = serde_json::json!({
             "instance": instance,
             "ran_s": ran.as_secs_f64(),
             "nodes": lines,
         });
+        if let (Some(chase), Some(map)) = (chase, v.as_object_mut()) {
+            if let serde_json::Value::Object(sections) = chase.json() {
+                map.extend(sections);
+            }
+        }
         println!("{v}");
     } else {
         println!(
@@ -146,5 +158,8 @@ pub fn print(instance: &str, ran: Duration, nodes: &[NodeStatus], json: bool) {
             ran.as_secs_f64()
         );
         print!("{}", table(nodes));
+        if let Some(chase) = chase {
+            print!("{}", chase.table());
+        }
     }
 }

@@ -12,6 +12,7 @@ use predator_messages::{
 };
 use predator_runtime::Instance;
 
+use super::chase_feed::ChaseFeed;
 use crate::cleanup;
 use crate::config::{self, LaunchConfig};
 use crate::control::{self, ControlServer, PendingRequest};
@@ -37,6 +38,28 @@ pub struct LaunchArgs {
     /// Print the final report as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Fix every random choice of the run: sets every node parameter called `seed` that the
+    /// config sets (the world's scene, start poses and prey path, the camera's noise).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Override a key of the launch config for this run, e.g.
+    /// `--set nodes.world.params.prey_speed_mps=2`; checked like the file (an unknown key is an
+    /// error naming it). Repeatable; a restarted node gets the same overrides.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = config::Overrides::parse_set)]
+    pub sets: Vec<(String, String)>,
+    /// Write a top-down picture of the chase (both trajectories, captures, collisions) as SVG to
+    /// this file (a config with a `world` stage).
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
+}
+
+impl LaunchArgs {
+    fn overrides(&self) -> config::Overrides {
+        config::Overrides {
+            seed: self.seed,
+            sets: self.sets.clone(),
+        }
+    }
 }
 
 struct PendingRestart {
@@ -49,7 +72,8 @@ struct PendingRestart {
 pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
     predator_runtime::logging::init("launcher");
     let _span = tracing::info_span!("launcher").entered();
-    let cfg = config::load(&opts.config)?;
+    let overrides = opts.overrides();
+    let cfg = config::load_with(&opts.config, &overrides)?;
     let name = opts.name.clone().unwrap_or_else(|| cfg.name.clone());
     let instance = Instance::new(&name, cfg.iceoryx2_config.as_deref())?;
 
@@ -67,6 +91,20 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
     let node = instance.create_node::<ipc::Service>("launcher")?;
     let control = ControlServer::create(&node, &instance)?;
     let stats = stats_subscriber(&node, &instance)?;
+    // A simulated run is scored: the launcher reads the world and the pipeline's outputs.
+    let simulated = cfg
+        .nodes
+        .iter()
+        .any(|n| matches!(&n.kind, config::NodeKind::Builtin(s) if *s == "world"));
+    if opts.plot.is_some() && !simulated {
+        bail!(
+            "--plot draws a simulated chase: {} has no `world` stage",
+            opts.config.display()
+        );
+    }
+    let chase = simulated
+        .then(|| ChaseFeed::new(&node, &instance))
+        .transpose()?;
     let _registration = registry::register(&registry::Entry {
         name: name.clone(),
         pid: std::process::id(),
@@ -95,12 +133,14 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
         sup,
         stats,
         config: opts.config.clone(),
+        overrides,
         duration: opts.duration,
         started: Instant::now(),
         pending: Vec::new(),
         stop_replies: Vec::new(),
         stop_reason: "signal",
         last_cleanup: Instant::now(),
+        chase,
     };
     let outcome = waitset.wait_and_process(|id| {
         if id.has_event_from(&control_guard) {
@@ -119,6 +159,15 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
     tracing::info!(instance = %name, reason = launcher.stop_reason, "stopping");
     let elapsed = launcher.started.elapsed();
     let final_status = launcher.stop_all();
+    let chase = launcher.chase.take().map(|mut c| {
+        c.poll(); // what the nodes said as they stopped
+        c.recorder
+    });
+    if let (Some(path), Some(chase)) = (&opts.plot, &chase) {
+        std::fs::write(path, chase.svg())
+            .with_context(|| format!("cannot write the plot {}", path.display()))?;
+        tracing::info!(plot = %path.display(), "chase plot written");
+    }
 
     drop(tick);
     drop(control_guard);
@@ -133,7 +182,7 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
             "iceoryx2 files of the instance are still in use by other processes (probes?)"
         );
     }
-    report::print(&name, elapsed, &final_status, opts.json);
+    report::print(&name, elapsed, &final_status, chase.as_ref(), opts.json);
     Ok(())
 }
 
@@ -149,12 +198,14 @@ struct Launcher {
     sup: Supervisor,
     stats: Subscriber<ipc::Service, NodeStats, ()>,
     config: PathBuf,
+    overrides: config::Overrides,
     duration: Option<Duration>,
     started: Instant,
     pending: Vec<PendingRestart>,
     stop_replies: Vec<PendingRequest>,
     stop_reason: &'static str,
     last_cleanup: Instant,
+    chase: Option<ChaseFeed>,
 }
 
 impl Launcher {
@@ -166,7 +217,7 @@ impl Launcher {
                 COMMAND_STATUS => control::answer(request, &reply(sup, true, "")),
                 COMMAND_RESTART => {
                     let node_name = text_of(&request.payload().node);
-                    match restart(sup, &self.config, &node_name) {
+                    match restart(sup, &self.config, &self.overrides, &node_name) {
                         Ok(i) => self.pending.push(PendingRestart {
                             request,
                             node: i,
@@ -194,6 +245,9 @@ impl Launcher {
             log_event(&event);
         }
         self.drain_stats();
+        if let Some(chase) = &mut self.chase {
+            chase.poll();
+        }
         answer_restarts(&self.sup, &mut self.pending);
         if self.last_cleanup.elapsed() >= Duration::from_secs(1) {
             node.try_cleanup_dead_nodes();
@@ -255,8 +309,13 @@ fn stats_subscriber(
         .map_err(|e| anyhow!("cannot subscribe to the node counters: {e:?}"))
 }
 
-/// Rereads the config and restarts node `name` with its new section.
-fn restart(sup: &mut Supervisor, config_path: &Path, name: &str) -> anyhow::Result<usize> {
+/// Rereads the config (with the run's overrides) and restarts node `name` with its new section.
+fn restart(
+    sup: &mut Supervisor,
+    config_path: &Path,
+    overrides: &config::Overrides,
+    name: &str,
+) -> anyhow::Result<usize> {
     let i = sup.index_of(name).ok_or_else(|| {
         let known: Vec<_> = sup.nodes().iter().map(|n| n.spec.name.as_str()).collect();
         anyhow!(
@@ -264,8 +323,8 @@ fn restart(sup: &mut Supervisor, config_path: &Path, name: &str) -> anyhow::Resu
             known.join(", ")
         )
     })?;
-    let cfg: LaunchConfig =
-        config::load(config_path).context("the config no longer checks; nothing restarted")?;
+    let cfg: LaunchConfig = config::load_with(config_path, overrides)
+        .context("the config no longer checks; nothing restarted")?;
     let spec = cfg.node(name).cloned().ok_or_else(|| {
         anyhow!(
             "node `{name}` is no longer in {}; nothing restarted",

@@ -4,6 +4,7 @@ use std::time::Duration;
 
 use predator_runtime::Instance;
 
+pub mod chase_feed;
 pub mod check;
 pub mod control;
 pub mod frames;
