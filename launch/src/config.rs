@@ -178,7 +178,8 @@ pub fn load(path: &Path) -> Result<LaunchConfig, ConfigError> {
 /// exactly as in the file.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Overrides {
-    /// Every node parameter called `seed` that the config sets is set to this.
+    /// Every node parameter called `seed` that the config sets, in nested tables too (a
+    /// camera's), is set to this.
     pub seed: Option<u64>,
     /// Dotted keys and their values (TOML values; text that is not one is taken as a string).
     pub sets: Vec<(String, String)>,
@@ -220,13 +221,24 @@ pub fn load_with(path: &Path, overrides: &Overrides) -> Result<LaunchConfig, Con
     let mut doc: toml::Table =
         toml::from_str(&text).map_err(|e| refuse("(document)", e.message().to_string()))?;
     if let Some(seed) = overrides.seed {
+        /// Sets every `seed` key of `table` and its nested tables; returns how many.
+        fn set_seeds(table: &mut toml::Table, seed: u64) -> usize {
+            let mut n = 0;
+            for (key, value) in table.iter_mut() {
+                if key == "seed" {
+                    *value = toml::Value::Integer(seed as i64);
+                    n += 1;
+                } else if let Some(inner) = value.as_table_mut() {
+                    n += set_seeds(inner, seed);
+                }
+            }
+            n
+        }
         let mut seeded = 0;
         if let Some(nodes) = doc.get_mut("nodes").and_then(|n| n.as_table_mut()) {
             for (_, node) in nodes.iter_mut() {
-                let params = node.get_mut("params").and_then(|p| p.as_table_mut());
-                if let Some(slot) = params.and_then(|p| p.get_mut("seed")) {
-                    *slot = toml::Value::Integer(seed as i64);
-                    seeded += 1;
+                if let Some(params) = node.get_mut("params").and_then(|p| p.as_table_mut()) {
+                    seeded += set_seeds(params, seed);
                 }
             }
         }

@@ -39,7 +39,8 @@ pub struct LaunchArgs {
     #[arg(long)]
     pub json: bool,
     /// Fix every random choice of the run: sets every node parameter called `seed` that the
-    /// config sets (the world's scene, start poses and prey path, the camera's noise).
+    /// config sets, nested ones too (the world's scene, start poses and prey path, the
+    /// camera's noise and textures).
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
     /// Override a key of the launch config for this run, e.g.

@@ -29,6 +29,7 @@ pub mod live;
 pub mod packet;
 pub mod recording;
 pub mod replay;
+pub mod sim;
 pub mod synthetic;
 #[cfg(test)]
 mod test_support;
@@ -36,6 +37,7 @@ mod test_support;
 pub use live::{AddressError, DvTcpParams};
 pub use packet::{ImuSample, Packet, SpecialEvent};
 pub use replay::{Pacing, PathProblem, ReplayParams};
+pub use sim::{SimCamera, SimParams};
 pub use synthetic::{BatchInfo, SyntheticParams, SyntheticSource, TargetBox};
 
 use predator_runtime::{Bounds, ParamError, StageParams};
@@ -64,7 +66,7 @@ impl StageParams for SensorParams {
     fn resolve(&mut self, base: &std::path::Path) -> Result<(), ParamError> {
         match &mut self.source {
             SourceParams::Aedat(params) => params.resolve(base),
-            SourceParams::Synthetic(_) | SourceParams::DvTcp(_) => Ok(()),
+            SourceParams::Synthetic(_) | SourceParams::DvTcp(_) | SourceParams::Sim(_) => Ok(()),
         }
     }
 
@@ -74,6 +76,7 @@ impl StageParams for SensorParams {
             SourceParams::Synthetic(params) => params.validate(),
             SourceParams::Aedat(params) => params.validate(),
             SourceParams::DvTcp(params) => params.validate(),
+            SourceParams::Sim(params) => params.validate(),
         }
     }
 }
@@ -98,6 +101,9 @@ pub enum SourceParams {
     Aedat(ReplayParams),
     /// A live camera through DV network streams ([`DvTcpParams`]).
     DvTcp(DvTcpParams),
+    /// The simulated DAVIS240 on the predator, rendering the world stage's `sim/world`
+    /// ([`SimParams`]).
+    Sim(SimParams),
 }
 
 impl Default for SourceParams {

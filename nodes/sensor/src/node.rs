@@ -47,7 +47,91 @@ pub fn run() -> Result<(), RuntimeError> {
             let frames = node.output(topic::APS_FRAMES)?;
             run_live(&node, &events, &frames, &p)
         }
+        SourceParams::Sim(p) => {
+            let frames = node.output(topic::APS_FRAMES)?;
+            run_sim(&node, &events, &frames, &truth, &p)
+        }
     }
+}
+
+/// Silence of the world after which its input is reported stale.
+const WORLD_DEADLINE: Duration = Duration::from_millis(500);
+/// World states taken per wake-up.
+const MAX_WORLD_STATES_PER_WAKE: usize = 64;
+
+fn run_sim(
+    node: &StageNode<ipc::Service>,
+    events_out: &EventOutput<ipc::Service>,
+    frames_out: &Output<ipc::Service, ApsFrame>,
+    truth_out: &Output<ipc::Service, GroundTruth>,
+    p: &crate::SimParams,
+) -> Result<(), RuntimeError> {
+    let mut camera = crate::SimCamera::new(p)?;
+    let world = node.input(topic::SIM_WORLD, Some(WORLD_DEADLINE))?;
+    let (width, height) = camera.size();
+    let limits = BatchLimits {
+        max_events: p.max_events_per_batch,
+        max_span_us: i64::MAX,
+    };
+    let mut events: Vec<DvsEvent> = Vec::new();
+    let mut skipped = 0u64;
+    let mut last_warning = Instant::now();
+    tracing::info!(
+        render_hz = p.camera.render_hz,
+        "simulated DAVIS240 waiting for sim/world"
+    );
+    node.run(&[&world], None, |wake| {
+        if !wake.has_data(&world) {
+            return Ok(Flow::Continue);
+        }
+        world.drain(MAX_WORLD_STATES_PER_WAKE, |state| {
+            events.clear();
+            let render = match camera.push_world(state, &mut events) {
+                Ok(Some(r)) => r,
+                Ok(None) => return Ok(()),
+                Err(e) => {
+                    node.counters().rejected();
+                    tracing::warn!(error = %e, "world state not rendered");
+                    return Ok(());
+                }
+            };
+            let stamp = origin(state.sim_time_us);
+            for batch in batches(&events, limits) {
+                let (first, last) = (&batch[0], &batch[batch.len() - 1]);
+                events_out.publish(header(first, last, width, height), &stamp, batch)?;
+            }
+            truth_out.publish(&stamp, |g| {
+                *g = GroundTruth {
+                    stamp: g.stamp,
+                    ..render.truth
+                }
+            })?;
+            frames_out
+                .try_publish(&stamp, |f| {
+                    if camera.take_aps_frame(f) {
+                        Ok(())
+                    } else {
+                        Err(())
+                    }
+                })?
+                .ok();
+            if render.skipped_renders > 0 {
+                skipped += render.skipped_renders;
+                node.counters().discarded(render.skipped_renders);
+            }
+            if skipped > 0 && last_warning.elapsed() >= Duration::from_secs(1) {
+                tracing::warn!(
+                    skipped,
+                    "the camera fell behind its render rate: renders skipped"
+                );
+                skipped = 0;
+                last_warning = Instant::now();
+            }
+            Ok(())
+        })?;
+        Ok(Flow::Continue)
+    })?;
+    Ok(())
 }
 
 /// How long one read of a live stream may block in a tick.
