@@ -265,14 +265,14 @@ impl ChaseRecorder {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "chase: {:.1} s simulated, {} captures, {} collisions ({} of the predator), predator drove {:.1} m, prey {} at {} m/s",
+            "chase: {:.1} s simulated, {} captures, {} collisions ({} of the predator), predator drove {:.1} m, prey {} at {:.2} m/s",
             c["sim_time_s"].as_f64().unwrap_or(0.0),
             c["captures"],
             c["collisions"],
             c["predator_collisions"],
             c["distance_m"].as_f64().unwrap_or(0.0),
             c["prey_behaviour"].as_str().unwrap_or("?"),
-            c["prey_speed_mps"],
+            c["prey_speed_mps"].as_f64().unwrap_or(f64::NAN),
         );
         let times: Vec<String> = c["time_to_capture_s"]
             .as_array()
@@ -350,24 +350,39 @@ impl ChaseRecorder {
                 );
             }
         }
-        let path = |points: &mut dyn Iterator<Item = (f64, f64)>| {
-            points
-                .map(|(x, y)| {
-                    let (px, py) = at(x, y);
-                    format!("{px:.1},{py:.1}")
-                })
-                .collect::<Vec<_>>()
-                .join(" ")
+        // One polyline per stretch: a respawn (a jump of more than 1 m between two samples 50 ms
+        // apart) starts a new one instead of drawing a line across the arena.
+        let stretches = |points: &mut dyn Iterator<Item = (f64, f64)>| {
+            let mut lines: Vec<Vec<String>> = Vec::new();
+            let mut last: Option<(f64, f64)> = None;
+            for (x, y) in points {
+                let jump = last.is_none_or(|(lx, ly)| (x - lx).hypot(y - ly) > 1.0);
+                if jump {
+                    lines.push(Vec::new());
+                }
+                let (px, py) = at(x, y);
+                if let Some(line) = lines.last_mut() {
+                    line.push(format!("{px:.1},{py:.1}"));
+                }
+                last = Some((x, y));
+            }
+            lines
         };
-        for (colour, points) in [
-            ("#c0392b", path(&mut self.track.iter().map(|p| p.prey))),
-            ("#2471a3", path(&mut self.track.iter().map(|p| p.predator))),
+        for (colour, lines) in [
+            ("#c0392b", stretches(&mut self.track.iter().map(|p| p.prey))),
+            (
+                "#2471a3",
+                stretches(&mut self.track.iter().map(|p| p.predator)),
+            ),
         ] {
-            let _ = writeln!(
-                s,
-                "<polyline points=\"{points}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\" \
-                 stroke-opacity=\"0.8\"/>"
-            );
+            for points in lines {
+                let _ = writeln!(
+                    s,
+                    "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\" \
+                     stroke-opacity=\"0.8\"/>",
+                    points.join(" ")
+                );
+            }
         }
         for &(x, y) in &self.captures_at {
             let (px, py) = at(x, y);

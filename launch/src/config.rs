@@ -204,8 +204,8 @@ impl Overrides {
 }
 
 /// Reads the launch config at `path`, applies `overrides`, and checks the result. With
-/// overrides, errors name the file as `PATH (with --set/--seed)`: their lines are those of the
-/// changed config.
+/// overrides, errors name the file as `PATH (with --set or --seed)`: their lines are those of
+/// the changed config.
 pub fn load_with(path: &Path, overrides: &Overrides) -> Result<LaunchConfig, ConfigError> {
     let text = read(path)?;
     if overrides.is_empty() {
@@ -274,11 +274,12 @@ pub fn load_with(path: &Path, overrides: &Overrides) -> Result<LaunchConfig, Con
     }
     let changed = toml::to_string(&doc).map_err(|e| refuse("(document)", e.to_string()))?;
     // Relative paths in the config still resolve against the file's folder.
-    let label = PathBuf::from(format!("{} (with --set/--seed)", path.display()));
-    let mut cfg = parse(
-        &path.parent().unwrap_or(Path::new(".")).join(label),
-        &changed,
-    )?;
+    let file = path.file_name().unwrap_or_default().to_string_lossy();
+    let label = path
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(format!("{file} (with --set or --seed)"));
+    let mut cfg = parse(&label, &changed)?;
     cfg.path = path.to_path_buf();
     Ok(cfg)
 }

@@ -48,8 +48,14 @@ fn check<P: StageParams>(
 /// Every built-in stage, in pipeline order.
 pub const STAGES: &[BuiltinStage] = &[
     BuiltinStage {
+        name: "world",
+        about: "the simulated arena: two Summit XL bodies, laser and odometry over ROS 2 as a real base, the prey's behaviour, captures",
+        check_params: check::<predator_world::WorldParams>,
+        run: predator_world::node::run,
+    },
+    BuiltinStage {
         name: "sensor",
-        about: "produces DVS event batches and APS frames (source = \"synthetic\", \"aedat\" or \"dv_tcp\")",
+        about: "produces DVS event batches and APS frames (source = \"synthetic\", \"aedat\", \"dv_tcp\" or \"sim\")",
         check_params: check::<predator_sensor::SensorParams>,
         run: predator_sensor::node::run,
     },
@@ -58,6 +64,12 @@ pub const STAGES: &[BuiltinStage] = &[
         about: "turns DVS events into CNN inputs (5k-event histograms as PRED18)",
         check_params: check::<predator_accumulator::AccumulatorParams>,
         run: predator_accumulator::node::run,
+    },
+    BuiltinStage {
+        name: "inferencer",
+        about: "PRED18's CNN on hand-written SIMD kernels: CNN inputs to the 10 class probabilities (weights in safetensors)",
+        check_params: check::<predator_inferencer::InferencerParams>,
+        run: predator_inferencer::node::run,
     },
     BuiltinStage {
         name: "oracle",

@@ -112,7 +112,8 @@ fn probe_show_draws_cnn_inputs_in_the_terminal() {
 }
 
 /// The README's default: `launch config/sim.toml --duration N`, as shipped (its DDS on
-/// loopback in its own domain), runs every stage it lists and stops cleanly with a report.
+/// loopback in its own domain), runs every stage it lists and stops cleanly with a report that
+/// scores the chase.
 #[test]
 fn the_shipped_default_config_runs_and_reports() {
     let s = Scratch::new("default");
@@ -131,15 +132,112 @@ fn the_shipped_default_config_runs_and_reports() {
     let names: Vec<&str> = nodes.iter().map(|n| n["node"].as_str().unwrap()).collect();
     assert_eq!(
         names,
-        ["sensor", "accumulator", "extractor", "controller"],
+        ["world", "sensor", "oracle", "extractor", "controller"],
         "{report}"
     );
     for node in nodes {
         assert_eq!(node["state"], "running", "{node}");
         assert_eq!(node["restarts"], 0, "{node}");
+        assert!(node["samples_out"].as_u64().unwrap() > 0, "{node}");
     }
-    // The sensor published, and the controller reported its state (holding zero velocity
-    // without an inferencer).
-    assert!(nodes[0]["samples_out"].as_u64().unwrap() > 0, "{report}");
-    assert!(nodes[3]["samples_out"].as_u64().unwrap() > 0, "{report}");
+    assert_report_keys(&report);
+}
+
+/// Every key of the chase report is there, and each is a finite number, or `null` exactly
+/// when what it averages is empty.
+fn assert_report_keys(report: &Value) {
+    let chase = &report["chase"];
+    for key in [
+        "sim_time_s",
+        "captures",
+        "collisions",
+        "distance_m",
+        "prey_speed_mps",
+    ] {
+        assert!(
+            chase[key].as_f64().is_some_and(f64::is_finite),
+            "chase.{key}: {report}"
+        );
+    }
+    assert!(chase["time_to_capture_s"].is_array(), "{report}");
+    assert!(chase["prey_behaviour"].is_string(), "{report}");
+    let p = &report["perception"];
+    for (key, count) in [
+        ("cnn_accuracy", "cnn_inputs"),
+        ("cnn_accuracy_dvs", "cnn_inputs_dvs"),
+        ("cnn_accuracy_aps", "cnn_inputs_aps"),
+        ("bearing_mae_deg", "bearing_samples"),
+        ("bearing_mae_pct_fov", "bearing_samples"),
+    ] {
+        let n = p[count]
+            .as_u64()
+            .unwrap_or_else(|| panic!("perception.{count}: {report}"));
+        if n == 0 {
+            assert!(p[key].is_null(), "perception.{key} over nothing: {report}");
+        } else {
+            assert!(
+                p[key].as_f64().is_some_and(f64::is_finite),
+                "perception.{key}: {report}"
+            );
+        }
+    }
+    let l = &report["latency_us"];
+    if l["samples"].as_u64().unwrap() > 0 {
+        for key in ["p50", "p99"] {
+            assert!(
+                l[key].as_f64().is_some_and(f64::is_finite),
+                "latency_us.{key}: {report}"
+            );
+        }
+    }
+}
+
+/// The closed loop with perfect perception against a slow wandering prey: the predator drives,
+/// catches the prey at least once, and the report and the picture say so.
+#[test]
+fn a_simulated_chase_catches_a_slow_prey() {
+    let s = Scratch::new("chase-sim");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/sim-oracle.toml");
+    let plot = s.dir.join("chase.svg");
+    let out = run_ok(&[
+        "launch",
+        config.to_str().unwrap(),
+        "--duration",
+        "30",
+        "--json",
+        "--name",
+        &s.name,
+        "--seed",
+        "3",
+        // The prey starts 4.5 m straight ahead and wanders slowly: the first chase is short.
+        "--set",
+        "nodes.world.params.predator_start={ x_m = 2.0, y_m = 3.35, yaw_rad = 0.0 }",
+        "--set",
+        "nodes.world.params.prey_start={ x_m = 6.5, y_m = 3.35, yaw_rad = 0.0 }",
+        "--set",
+        "nodes.world.params.prey_behaviour=wander",
+        "--set",
+        "nodes.world.params.prey_speed_mps=0.2",
+        // A lighter camera for a loaded test machine (the oracle needs only its truth).
+        "--set",
+        "nodes.sensor.params.camera.render_hz=250",
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_report_keys(&report);
+    let chase = &report["chase"];
+    eprintln!("chase: {chase}");
+    assert!(chase["distance_m"].as_f64().unwrap() > 2.0, "{report}");
+    assert!(chase["captures"].as_u64().unwrap() >= 1, "{report}");
+    // Perfect perception, scored against the truth the launcher read beside it.
+    assert!(
+        report["perception"]["cnn_accuracy"].as_f64().unwrap() > 0.9,
+        "{report}"
+    );
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.contains("<polyline"),
+        "{svg}"
+    );
 }

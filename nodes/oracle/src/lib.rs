@@ -13,7 +13,7 @@
 //!
 //! let mut oracle = Oracle::new(&OracleParams::default()).unwrap();
 //! let mut seen = GroundTruth { has_target: 1, x_px: 200.0, y_px: 90.0, ..Default::default() };
-//! seen.width_px = 80.0;
+//! seen.width_px = 120.0;
 //! let out = oracle.push(&seen)?.expect("the first truth always passes");
 //! assert_eq!(out.probabilities[8], 1.0); // R:XL: right third, wide box
 //! let mut none = GroundTruth::default();
@@ -40,11 +40,27 @@ pub struct OracleParams {
     /// Width of the camera image in pixels (the thirds that make L, C and R); `1..=4096`.
     /// Default 240 (DAVIS240).
     pub sensor_width_px: u16,
+    /// When the truth has the prey's distance (the simulator's does), its size class comes
+    /// from it: XL within `xl_within_m` of the camera, S beyond `small_beyond_m`, else M. A
+    /// box's width depends on which way the prey faces (0.61 m from behind, 0.95 m across the
+    /// diagonal), its distance does not. Default true; false, or a truth without a distance (a
+    /// label file), uses the box width.
+    pub size_by_distance: bool,
+    /// XL within this distance from the camera, in m; `0.1..=100`. Default 0.9: 1.2 m centre
+    /// to centre from a predator whose camera sits 0.3 m ahead of its centre, where the world
+    /// counts a capture, and where the controller stops (a centred XL's distance, 1.11 m, is
+    /// inside its 1.2 m goal).
+    pub xl_within_m: f64,
+    /// S beyond this distance from the camera, in m; above `xl_within_m`. Default 2.4.
+    pub small_beyond_m: f64,
     /// A box narrower than this, in pixels, is small (S: far); `1..=4096`. Default 40: a Summit
     /// XL (0.61 to 0.73 m wide as seen) about 2.4 m away on the DAVIS240's 81 degree lens.
     pub small_below_px: f64,
     /// A box wider than this, in pixels, is extra large (XL: close); above `small_below_px`.
-    /// Default 75: the prey about 1.3 m away, just outside the controller's 1.2 m goal.
+    /// Default 110: the prey (about 0.7 m across as seen) about 0.9 m from the camera, so
+    /// 1.2 m centre to centre from the predator whose camera sits 0.3 m ahead of its centre:
+    /// XL is where the world counts a capture, and where the controller (which stops at a
+    /// centred XL, its distance 1.11 m being inside its 1.2 m goal) should stop.
     pub xl_above_px: f64,
     /// Most outputs per second of sensor time (truth that comes faster is thinned to this
     /// rate, as a CNN that runs at a fixed rate would); `1..=10000`. Default 200.
@@ -55,8 +71,11 @@ impl Default for OracleParams {
     fn default() -> Self {
         Self {
             sensor_width_px: 240,
+            size_by_distance: true,
+            xl_within_m: 0.9,
+            small_beyond_m: 2.4,
             small_below_px: 40.0,
-            xl_above_px: 75.0,
+            xl_above_px: 110.0,
             max_rate_hz: 200.0,
         }
     }
@@ -74,6 +93,14 @@ impl StageParams for OracleParams {
             Relation::Above,
             "small_below_px",
             self.small_below_px,
+        )?;
+        ParamError::check("xl_within_m", self.xl_within_m, Bounds::closed(0.1, 100.0))?;
+        ParamError::check_order(
+            "small_beyond_m",
+            self.small_beyond_m,
+            Relation::Above,
+            "xl_within_m",
+            self.xl_within_m,
         )?;
         ParamError::check(
             "max_rate_hz",
@@ -106,6 +133,8 @@ pub enum TruthError {
 pub struct Oracle {
     sensor_width: u16,
     sizes: SizeThresholds,
+    /// `(xl_within_m, small_beyond_m)` when sizes come from the distance.
+    distances: Option<(f64, f64)>,
     period_us: i64,
     last_t_us: Option<i64>,
 }
@@ -120,6 +149,9 @@ impl Oracle {
                 small_below: params.small_below_px,
                 xl_above: params.xl_above_px,
             },
+            distances: params
+                .size_by_distance
+                .then_some((params.xl_within_m, params.small_beyond_m)),
             period_us: (1e6 / params.max_rate_hz).round() as i64,
             last_t_us: None,
         })
@@ -139,7 +171,21 @@ impl Oracle {
             });
         }
         let target = (f64::from(truth.x_px), f64::from(truth.width_px));
-        Ok(class_of(Some(target), self.sensor_width, self.sizes))
+        let class = class_of(Some(target), self.sensor_width, self.sizes);
+        let distance = f64::from(truth.distance_m);
+        Ok(match self.distances {
+            Some((xl, small)) if distance.is_finite() => {
+                let size = if distance <= xl {
+                    2
+                } else if distance > small {
+                    0
+                } else {
+                    1
+                };
+                class / 3 * 3 + size
+            }
+            _ => class,
+        })
     }
 
     /// The output for `truth`: `Ok(None)` when it comes sooner than the rate allows (sensor
@@ -177,6 +223,8 @@ mod tests {
                 origin_t_us: t_us,
                 ..Stamp::default()
             },
+            bearing_deg: f32::NAN,
+            distance_m: f32::NAN,
             ..GroundTruth::default()
         };
         if let Some((x, w)) = target {
@@ -191,14 +239,14 @@ mod tests {
     fn each_class_comes_from_the_third_and_the_width() {
         let oracle = Oracle::new(&OracleParams::default()).unwrap();
         let cases = [
-            ((10.0, 20.0), 0),  // L:S
-            ((10.0, 50.0), 1),  // L:M
-            ((10.0, 90.0), 2),  // L:XL
-            ((120.0, 20.0), 3), // C:S
-            ((120.0, 60.0), 4), // C:M
-            ((120.0, 76.0), 5), // C:XL
-            ((230.0, 39.0), 6), // R:S
-            ((230.0, 40.0), 7), // R:M (40 is not below 40)
+            ((10.0, 20.0), 0),   // L:S
+            ((10.0, 50.0), 1),   // L:M
+            ((10.0, 120.0), 2),  // L:XL
+            ((120.0, 20.0), 3),  // C:S
+            ((120.0, 60.0), 4),  // C:M
+            ((120.0, 111.0), 5), // C:XL
+            ((230.0, 39.0), 6),  // R:S
+            ((230.0, 40.0), 7),  // R:M (40 is not below 40)
             ((230.0, 200.0), 8),
         ];
         for (target, class) in cases {
@@ -209,6 +257,27 @@ mod tests {
             );
         }
         assert_eq!(oracle.class(&truth(0, None)), Ok(CNN_OUTPUT_NONE));
+    }
+
+    #[test]
+    fn a_known_distance_sets_the_size_whatever_the_width() {
+        let oracle = Oracle::new(&OracleParams::default()).unwrap();
+        let at = |x: f32, width: f32, distance: f32| {
+            let mut g = truth(0, Some((x, width)));
+            g.distance_m = distance;
+            oracle.class(&g).unwrap()
+        };
+        assert_eq!(at(10.0, 200.0, 3.0), 0); // L:S although wide
+        assert_eq!(at(120.0, 10.0, 1.5), 4); // C:M although narrow
+        assert_eq!(at(230.0, 50.0, 0.9), 8); // R:XL at the threshold
+        let by_width = Oracle::new(&OracleParams {
+            size_by_distance: false,
+            ..OracleParams::default()
+        })
+        .unwrap();
+        let mut g = truth(0, Some((10.0, 200.0)));
+        g.distance_m = 3.0;
+        assert_eq!(by_width.class(&g).unwrap(), 2);
     }
 
     #[test]
@@ -248,11 +317,13 @@ mod tests {
     #[test]
     fn bad_parameters_are_named() {
         type Set = fn(&mut OracleParams);
-        let table: [(Set, &str); 4] = [
+        let table: [(Set, &str); 6] = [
             (|p| p.sensor_width_px = 0, "sensor_width_px"),
             (|p| p.small_below_px = f64::NAN, "small_below_px"),
             (|p| p.xl_above_px = 30.0, "xl_above_px"),
             (|p| p.max_rate_hz = 0.5, "max_rate_hz"),
+            (|p| p.xl_within_m = 0.0, "xl_within_m"),
+            (|p| p.small_beyond_m = 0.5, "small_beyond_m"),
         ];
         for (set, parameter) in table {
             let mut p = OracleParams::default();

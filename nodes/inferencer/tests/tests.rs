@@ -1,0 +1,7 @@
+//! The integration tests of the inferencer library.
+
+mod agreement;
+mod common;
+mod jaer;
+mod onnx;
+mod weights;
