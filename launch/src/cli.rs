@@ -3,7 +3,10 @@
 
 use clap::{Parser, Subcommand};
 
-use crate::command::{check, control, frames, launch, node, probe, recording, stages};
+use crate::command::{
+    check, control, dataset, eval, frames, launch, model, node, probe, recording, sim, stages,
+    train,
+};
 
 /// predator: a robot that chases another robot with an event camera.
 ///
@@ -50,6 +53,31 @@ pub enum Command {
         #[command(subcommand)]
         command: recording::RecordingCommand,
     },
+    /// The simulator alone: chases recorded as PRED18's data ships (AEDAT 2.0 + labels), and
+    /// what the simulated camera rendered.
+    Sim {
+        /// What to do.
+        #[command(subcommand)]
+        command: sim::SimCommand,
+    },
+    /// The CNN's weights: look inside, export to ONNX, import jAER's XML.
+    Model {
+        /// What to do with weights.
+        #[command(subcommand)]
+        command: model::ModelCommand,
+    },
+    /// CNN datasets from labelled recordings (the accumulator's own code).
+    Dataset {
+        /// What to do.
+        #[command(subcommand)]
+        command: dataset::DatasetCommand,
+    },
+    /// Train the CNN on a dataset (runs `predator-train`, built apart because it holds burn:
+    /// `cargo build --release -p predator-train`).
+    Train(train::TrainArgs),
+    /// A model's 10-class accuracy (overall, DVS, APS), confusion matrix and bearing error on a
+    /// dataset's test split or on labelled recordings.
+    Eval(eval::EvalArgs),
     /// List the built-in stages.
     Stages,
     /// Run one built-in stage in this process: how the launcher starts its nodes (hidden from
@@ -70,6 +98,11 @@ impl Command {
             Self::Probe(args) => probe::run(&args),
             Self::Frames(args) => frames::run(&args),
             Self::Recording { command } => command.run(),
+            Self::Sim { command } => command.run(),
+            Self::Model { command } => command.run(),
+            Self::Dataset { command } => command.run(),
+            Self::Train(args) => train::run(&args),
+            Self::Eval(args) => eval::run(&args),
             Self::Stages => stages::run(),
             Self::Node(args) => node::run(&args),
         }

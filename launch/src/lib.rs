@@ -18,6 +18,7 @@ pub mod control;
 pub mod images;
 pub mod probe;
 pub mod process;
+pub mod progress;
 pub mod registry;
 pub mod report;
 pub mod restart;

@@ -396,3 +396,52 @@ stage = "accumulator"
     assert_eq!(acc["samples_out"], offline, "{acc}");
     eprintln!("10 s of recording replayed through the pipeline in {took:?}");
 }
+
+/// `predator sim record` writes PRED18's layout: an AEDAT 2.0 recording that the sensor's own
+/// readers take (events and APS frames), with a TargetLabeler file beside it whose labels give
+/// every CNN input a class; `predator dataset build` turns it into a dataset.
+#[test]
+fn a_simulated_recording_reads_back_through_the_sensors_readers_with_its_labels() {
+    let s = Scratch::new("simrec");
+    let dir = s.dir.join("rec");
+    run_ok(&[
+        "sim",
+        "record",
+        "--out",
+        dir.to_str().unwrap(),
+        "--duration",
+        "2",
+        "--seed",
+        "5",
+        "--set",
+        "camera.render_hz=500",
+    ]);
+    let recording = dir.join("sim-seed5.aedat");
+    assert!(dir.join("sim-seed5-targets.txt").is_file());
+    let info: serde_json::Value = serde_json::from_slice(
+        &run_ok(&["recording", "info", recording.to_str().unwrap(), "--json"]).stdout,
+    )
+    .unwrap();
+    assert!(info["events"].as_u64().unwrap() > 1000, "{info}");
+    // 15 Hz APS frames over 2 s.
+    assert!(info["frames"].as_u64().unwrap() >= 25, "{info}");
+    let out = run_ok(&["frames", recording.to_str().unwrap(), "--json"]);
+    let inputs = json_lines(&out.stdout);
+    assert!(inputs.len() > 10, "{} inputs", inputs.len());
+    assert!(
+        inputs.iter().all(|i| i["class"].is_u64()),
+        "every input is labelled"
+    );
+    let dataset = s.dir.join("ds");
+    run_ok(&[
+        "dataset",
+        "build",
+        recording.to_str().unwrap(),
+        "--out",
+        dataset.to_str().unwrap(),
+    ]);
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dataset.join("dataset.json")).unwrap()).unwrap();
+    assert!(meta["train"]["total"].as_u64().unwrap() > 0, "{meta}");
+    assert!(meta["test"]["total"].as_u64().unwrap() > 0, "{meta}");
+}

@@ -76,8 +76,12 @@ impl Truth {
             .target
             .as_ref()
             .map(|t| (f64::from(t.x), f64::from(t.width)));
-        let sizes = self.sizes?;
-        Some(truth::class_of(target, self.width, sizes))
+        match (target, self.sizes) {
+            // No target is N, whether or not the recording has sizes to class targets by.
+            (None, _) => Some(predator_messages::CNN_OUTPUT_NONE),
+            (Some(t), Some(sizes)) => Some(truth::class_of(Some(t), self.width, sizes)),
+            (Some(_), None) => None,
+        }
     }
 }
 

@@ -7,12 +7,17 @@ use predator_runtime::Instance;
 pub mod chase_feed;
 pub mod check;
 pub mod control;
+pub mod dataset;
+pub mod eval;
 pub mod frames;
 pub mod launch;
+pub mod model;
 pub mod node;
 pub mod probe;
 pub mod recording;
+pub mod sim;
 pub mod stages;
+pub mod train;
 
 /// A flag's number of seconds (clap value parser): finite and not negative.
 pub fn seconds(text: &str) -> Result<Duration, String> {

@@ -209,6 +209,11 @@ impl SimCamera {
         &self.params
     }
 
+    /// The camera model itself (for tools that write what it rendered).
+    pub fn camera(&mut self) -> &mut DavisSim {
+        &mut self.sim
+    }
+
     /// The sensor size (240 x 180).
     pub fn size(&self) -> (u16, u16) {
         (

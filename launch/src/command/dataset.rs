@@ -1,0 +1,82 @@
+//! `predator dataset build`: CNN inputs made by the accumulator's own code from labelled
+//! recordings, split by time and augmented, in predator's dataset format.
+
+use std::path::PathBuf;
+
+use predator_dataset::{build_dataset, BuildOptions};
+
+use crate::progress::ProgressBar;
+
+/// `predator dataset ...`.
+#[derive(Debug, clap::Subcommand)]
+pub enum DatasetCommand {
+    /// Build a dataset from recordings (AEDAT 2.0, 3.1 or 4.0), each with its TargetLabeler
+    /// file beside it (`<stem>-targets.txt`): DVS histograms and APS frames as the live
+    /// accumulator makes them, labelled L/C/R by the third of the width that holds the target
+    /// and S/M/XL by thresholds at the mean -+ one standard deviation of the labelled widths (N
+    /// without a target); each recording's first 80% of time is the train split, the rest the
+    /// test split; the train split is augmented (mirror with L and R swapped, exposure shifts
+    /// of the APS inputs).
+    Build {
+        /// The recordings.
+        #[arg(required = true)]
+        recordings: Vec<PathBuf>,
+        /// The dataset folder to write (dataset.json, train.bin, test.bin).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Accumulator parameters and options as a TOML file (keys: `train_fraction`,
+        /// `mirror`, `exposure_shifts`, and an `[accumulator]` table); default: the defaults.
+        #[arg(long, value_name = "FILE")]
+        options: Option<PathBuf>,
+        /// No augmentation.
+        #[arg(long)]
+        no_augment: bool,
+    },
+}
+
+impl DatasetCommand {
+    /// Runs the subcommand.
+    pub fn run(self) -> anyhow::Result<()> {
+        let Self::Build {
+            recordings,
+            out,
+            options,
+            no_augment,
+        } = self;
+        let mut opts: BuildOptions = match &options {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+                toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+            }
+            None => BuildOptions::default(),
+        };
+        if no_augment {
+            opts.mirror = false;
+            opts.exposure_shifts.clear();
+        }
+        let mut bar = ProgressBar::new("dataset");
+        let meta = build_dataset(&recordings, &out, &opts, &mut |p| {
+            let note = format!(
+                "recording {}/{}, {} inputs",
+                p.recording + 1,
+                p.recordings,
+                p.inputs
+            );
+            let done = p.recording as f64 + p.bytes_read as f64 / p.bytes_total.max(1) as f64;
+            bar.set(done, p.recordings as f64, &note);
+        })?;
+        bar.finish();
+        println!(
+            "{}: {} train and {} test inputs ({}x{}), size thresholds S < {:.1} px, XL > {:.1} px",
+            out.display(),
+            meta.train.total,
+            meta.test.total,
+            meta.side,
+            meta.side,
+            meta.small_below_px,
+            meta.xl_above_px
+        );
+        Ok(())
+    }
+}

@@ -1,0 +1,100 @@
+//! `predator eval`: a model's accuracy and bearing error on a dataset's test split or on
+//! labelled recordings.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use predator_dataset::{collect_samples, evaluate, evaluate_dataset, Dataset, Split};
+use predator_inferencer::Model;
+use predator_oracle::truth::SizeThresholds;
+
+use crate::progress::ProgressBar;
+
+/// The flags of `predator eval`.
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// The weights (safetensors).
+    pub weights: PathBuf,
+    /// A dataset folder (its test split), or labelled recordings.
+    #[arg(required = true)]
+    pub data: Vec<PathBuf>,
+    /// One JSON object: accuracy, accuracy_dvs, accuracy_aps, confusion (10 rows of 10),
+    /// bearing_mae_deg, bearing_mae_pct_fov, bearing_correlation, inputs.
+    #[arg(long)]
+    pub json: bool,
+    /// Write confusion.png and bearing.png (estimated against true angle) to this folder.
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<PathBuf>,
+}
+
+/// Runs `predator eval`.
+pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    let model = Model::load(&args.weights)?;
+    let evaluation = if args.data.len() == 1 && args.data[0].join("dataset.json").is_file() {
+        let dataset = Dataset::open(&args.data[0])?;
+        evaluate_dataset(&model, &dataset, Split::Test)?
+    } else {
+        let mut bar = ProgressBar::new("eval");
+        let collected = collect_samples(
+            &args.data,
+            &predator_accumulator::AccumulatorParams {
+                side: model.arch().input_side as u16,
+                ..Default::default()
+            },
+            None::<SizeThresholds>,
+            &mut |p| {
+                let done = p.recording as f64 + p.bytes_read as f64 / p.bytes_total.max(1) as f64;
+                bar.set(done, p.recordings as f64, &format!("{} inputs", p.inputs));
+            },
+        )?;
+        bar.finish();
+        evaluate(
+            &model,
+            collected.samples.into_iter(),
+            collected.sensor_width,
+        )?
+    };
+    if let Some(dir) = &args.plots {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        evaluation.write_confusion_png(&dir.join("confusion.png"))?;
+        evaluation.write_bearing_scatter_png(&dir.join("bearing.png"))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&evaluation)?);
+        return Ok(());
+    }
+    let pct = |v: Option<f64>| v.map_or("-".to_string(), |f| format!("{:.1}%", 100.0 * f));
+    println!(
+        "{} inputs: accuracy {} (DVS {} of {}, APS {} of {})",
+        evaluation.inputs,
+        pct(evaluation.accuracy),
+        pct(evaluation.accuracy_dvs),
+        evaluation.inputs_dvs,
+        pct(evaluation.accuracy_aps),
+        evaluation.inputs_aps
+    );
+    println!(
+        "bearing over {} inputs with a target: error {} deg = {} of the 81 degree field of view, correlation {}",
+        evaluation.bearing_inputs,
+        evaluation.bearing_mae_deg.map_or("-".into(), |v| format!("{v:.2}")),
+        evaluation.bearing_mae_pct_fov.map_or("-".into(), |v| format!("{v:.1}%")),
+        evaluation.bearing_correlation.map_or("-".into(), |v| format!("{v:.3}")),
+    );
+    println!("confusion (rows: true class, columns: predicted, % of the row):");
+    print!("{:>6}", "");
+    for name in predator_messages::CNN_OUTPUT_NAMES {
+        print!("{name:>6}");
+    }
+    println!();
+    for (name, row) in predator_messages::CNN_OUTPUT_NAMES
+        .iter()
+        .zip(&evaluation.confusion)
+    {
+        print!("{name:>6}");
+        for v in row {
+            print!("{:>6.0}", 100.0 * v);
+        }
+        println!();
+    }
+    Ok(())
+}

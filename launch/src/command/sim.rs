@@ -1,0 +1,361 @@
+//! `predator sim ...`: the simulator in this process, without the pipeline: recordings in
+//! PRED18's layout for datasets, and what the camera rendered, for checking its event model.
+
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+use predator_camera::CameraParams;
+use predator_messages::{ApsFrame, DvsEvent, WorldState};
+use predator_sensor::aedat2::Aedat2Writer;
+use predator_sensor::labels::{write_labels, Label, Target};
+use predator_sensor::{SimCamera, SimParams};
+use predator_world::{AutopilotParams, PredatorAutopilot, World, WorldParams};
+use serde::{Deserialize, Serialize};
+
+use crate::config::Overrides;
+use crate::progress::ProgressBar;
+
+/// `predator sim ...`.
+#[derive(Debug, clap::Subcommand)]
+pub enum SimCommand {
+    /// Record simulated chases as PRED18's data ships: an AEDAT 2.0 recording (DVS events and
+    /// APS frames) with a TargetLabeler file beside it, so training and evaluation read
+    /// simulated and real recordings through one path. The predator drives itself (it wanders,
+    /// and turns towards the prey when it sees it ahead), so the views are those of a chase.
+    Record(RecordArgs),
+    /// Write what the camera rendered and what it made of it, for an independent check of the
+    /// event model: intensity.npy (float32, T x 180 x 240, linear, row 0 at the bottom),
+    /// t_us.npy (int64), events.aedat (AEDAT 2.0) and params.json (every model parameter).
+    Render(RenderArgs),
+}
+
+/// The flags both subcommands share.
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// Output folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Simulated seconds.
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: f64,
+    /// Seed of the world (scene, start poses, prey path), the autopilot and the camera.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Override a simulation key, e.g. `world.people.count=2` or `camera.render_hz=500`
+    /// (tables `world`, `camera`, `autopilot`, and `label_hz`); an unknown key is an error
+    /// naming it. Repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = Overrides::parse_set)]
+    pub sets: Vec<(String, String)>,
+}
+
+/// The flags of `predator sim record`.
+#[derive(Debug, clap::Args)]
+pub struct RecordArgs {
+    /// Output, duration, seed and overrides.
+    #[command(flatten)]
+    pub sim: SimArgs,
+    /// The prey's speed in m/s (the world's `prey_speed_mps`).
+    #[arg(long, value_name = "M_PER_S")]
+    pub prey_speed: Option<f64>,
+}
+
+/// The flags of `predator sim render`.
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// Output, duration, seed and overrides.
+    #[command(flatten)]
+    pub sim: SimArgs,
+    /// `off`: an ideal pixel array (no mismatch, no noise, no low-pass, no refractory period).
+    #[arg(long, value_name = "on|off", default_value = "on")]
+    pub noise: String,
+}
+
+/// Everything an offline simulation runs with.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSetup {
+    /// The world (as a `world` stage's parameters).
+    pub world: WorldParams,
+    /// The camera (as a `sim` sensor's `camera` table).
+    pub camera: CameraParams,
+    /// The predator's autopilot.
+    pub autopilot: AutopilotParams,
+    /// Labels per second of recording time in the TargetLabeler file (0 = the default 100).
+    pub label_hz: f64,
+}
+
+impl SimSetup {
+    /// The defaults with `seed` everywhere and `sets` applied (checked: an unknown key is an
+    /// error naming it).
+    pub fn new(seed: u64, sets: &[(String, String)]) -> anyhow::Result<Self> {
+        let mut setup = SimSetup::default();
+        setup.world.seed = seed;
+        setup.camera.seed = seed;
+        setup.autopilot.seed = seed;
+        if sets.is_empty() {
+            return Ok(setup);
+        }
+        let mut table = toml::Table::try_from(&setup)?;
+        for (key, value) in sets {
+            let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+                .unwrap_or_else(|| toml::Value::String(value.clone()));
+            let parts: Vec<&str> = key.split('.').collect();
+            let (last, parents) = parts.split_last().context("an empty key")?;
+            let mut t = &mut table;
+            for part in parents {
+                t = t
+                    .get_mut(*part)
+                    .and_then(|v| v.as_table_mut())
+                    .with_context(|| format!("--set {key}: no table `{part}`"))?;
+            }
+            t.insert(last.to_string(), value);
+        }
+        let text = toml::to_string(&table)?;
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("--set: {}", e.message()))
+    }
+
+    fn validate(&self) -> anyhow::Result<()> {
+        use predator_runtime::StageParams;
+        StageParams::validate(&self.world).map_err(|e| e.nested("world"))?;
+        self.camera.validate().map_err(|e| e.nested("camera"))?;
+        self.autopilot
+            .validate()
+            .map_err(|e| e.nested("autopilot"))?;
+        if !(self.label_hz.is_finite() && (0.0..=10_000.0).contains(&self.label_hz)) {
+            bail!("label_hz = {} is not a number in [0, 10000]", self.label_hz);
+        }
+        Ok(())
+    }
+}
+
+/// The world, the autopilot and the camera, stepped together.
+struct OfflineSim {
+    world: World,
+    autopilot: PredatorAutopilot,
+    camera: SimCamera,
+    state: Box<WorldState>,
+    dt_s: f64,
+}
+
+impl OfflineSim {
+    fn new(setup: &SimSetup) -> anyhow::Result<Self> {
+        setup.validate()?;
+        let camera = SimCamera::new(&SimParams {
+            camera: setup.camera.clone(),
+            ..SimParams::default()
+        })?;
+        Ok(Self {
+            world: World::new(&setup.world)?,
+            autopilot: PredatorAutopilot::new(&setup.autopilot)?,
+            camera,
+            state: Box::default(),
+            dt_s: setup.world.step_ms / 1000.0,
+        })
+    }
+
+    /// One world step and, when due, a render: appends the render's events to `events` and
+    /// returns its truth.
+    fn step(
+        &mut self,
+        events: &mut Vec<DvsEvent>,
+    ) -> anyhow::Result<Option<predator_messages::GroundTruth>> {
+        let twist = self.autopilot.twist(&self.world);
+        let now = self.world.time_us();
+        self.world.set_predator_cmd(twist, now);
+        self.world.step(self.dt_s)?;
+        predator_world::stage::fill_world_state(
+            &mut self.state,
+            &self.world.snapshot(),
+            self.world.scene(),
+        );
+        self.state.sim_time_us = self.world.time_us();
+        Ok(self
+            .camera
+            .push_world(&self.state, events)?
+            .map(|r| r.truth))
+    }
+}
+
+impl SimCommand {
+    /// Runs the subcommand.
+    pub fn run(self) -> anyhow::Result<()> {
+        match self {
+            Self::Record(args) => record(&args),
+            Self::Render(args) => render(&args),
+        }
+    }
+}
+
+fn check_duration(d: f64) -> anyhow::Result<i64> {
+    if !(d.is_finite() && d > 0.0 && d <= 86_400.0) {
+        bail!("--duration {d} is not a number of seconds in (0, 86400]");
+    }
+    Ok((d * 1e6).round() as i64)
+}
+
+fn writer(path: &Path) -> anyhow::Result<Aedat2Writer<BufWriter<std::fs::File>>> {
+    let file =
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    Ok(Aedat2Writer::new(BufWriter::new(file))?)
+}
+
+/// Writes `events`, with `frame` (when one is due) placed at its readout end among them.
+fn write_render(
+    out: &mut Aedat2Writer<BufWriter<std::fs::File>>,
+    events: &[DvsEvent],
+    frame: Option<&ApsFrame>,
+) -> anyhow::Result<()> {
+    let split = frame.map_or(events.len(), |f| {
+        events.partition_point(|e| e.t_us <= f.frame_end_t_us)
+    });
+    out.write_events(&events[..split])?;
+    if let Some(f) = frame {
+        out.write_frame(f)?;
+    }
+    out.write_events(&events[split..])?;
+    Ok(())
+}
+
+fn record(args: &RecordArgs) -> anyhow::Result<()> {
+    let end_us = check_duration(args.sim.duration)?;
+    let mut setup = SimSetup::new(args.sim.seed, &args.sim.sets)?;
+    if let Some(speed) = args.prey_speed {
+        setup.world.prey_speed_mps = speed;
+    }
+    let mut sim = OfflineSim::new(&setup)?;
+    std::fs::create_dir_all(&args.sim.out)
+        .with_context(|| format!("cannot create {}", args.sim.out.display()))?;
+    let stem = format!("sim-seed{}", args.sim.seed);
+    let path = args.sim.out.join(format!("{stem}.aedat"));
+    let mut out = writer(&path)?;
+    let label_period_us = (1e6
+        / if setup.label_hz > 0.0 {
+            setup.label_hz
+        } else {
+            100.0
+        }) as i64;
+    let mut next_label_us = 0;
+    let mut labels = Vec::new();
+    let (mut events, mut frame) = (Vec::new(), Box::<ApsFrame>::default());
+    let (mut event_count, mut frames) = (0u64, 0u64);
+    let mut bar = ProgressBar::new("sim record");
+    while sim.world.time_us() < end_us {
+        events.clear();
+        let Some(truth) = sim.step(&mut events)? else {
+            continue;
+        };
+        let has_frame = sim.camera.take_aps_frame(&mut frame);
+        write_render(&mut out, &events, has_frame.then_some(&*frame))?;
+        event_count += events.len() as u64;
+        frames += u64::from(has_frame);
+        let t = sim.world.time_us();
+        if t >= next_label_us {
+            labels.push(Label {
+                frame: labels.len() as i64,
+                t_us: t,
+                target: (truth.has_target == 1).then(|| Target {
+                    x: truth.x_px.round() as i32,
+                    y: truth.y_px.round() as i32,
+                    type_id: 0,
+                    width: truth.width_px.round() as i32,
+                    height: truth.height_px.round() as i32,
+                }),
+            });
+            next_label_us = t + label_period_us;
+        }
+        bar.set(
+            t as f64,
+            end_us as f64,
+            &format!(
+                "{event_count} events, {} captures",
+                sim.world.stats().captures
+            ),
+        );
+    }
+    bar.finish();
+    out.finish()?;
+    let label_path = args.sim.out.join(format!("{stem}-targets.txt"));
+    let file = std::fs::File::create(&label_path)
+        .with_context(|| format!("cannot create {}", label_path.display()))?;
+    write_labels(file, &labels)?;
+    eprintln!(
+        "wrote {} ({event_count} events, {frames} APS frames, {} s) and {} ({} labels)",
+        path.display(),
+        args.sim.duration,
+        label_path.display(),
+        labels.len()
+    );
+    Ok(())
+}
+
+fn render(args: &RenderArgs) -> anyhow::Result<()> {
+    let end_us = check_duration(args.sim.duration)?;
+    let mut setup = SimSetup::new(args.sim.seed, &args.sim.sets)?;
+    match args.noise.as_str() {
+        "on" => {}
+        "off" => setup.camera.noise = false,
+        other => bail!("--noise {other}: on or off"),
+    }
+    let mut sim = OfflineSim::new(&setup)?;
+    let dir = &args.sim.out;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut out = writer(&dir.join("events.aedat"))?;
+    let mut files: Option<predator_camera::RenderWriter> = None;
+    let mut events = Vec::new();
+    let mut frame = Box::<ApsFrame>::default();
+    let mut bar = ProgressBar::new("sim render");
+    while sim.world.time_us() < end_us {
+        events.clear();
+        if sim.step(&mut events)?.is_none() {
+            continue;
+        }
+        let camera = sim.camera.camera();
+        let files = match &mut files {
+            Some(f) => f,
+            None => files.insert(predator_camera::RenderWriter::create(dir, camera)?),
+        };
+        files.push(camera)?;
+        let has_frame = sim.camera.take_aps_frame(&mut frame);
+        write_render(&mut out, &events, has_frame.then_some(&*frame))?;
+        bar.set(sim.world.time_us() as f64, end_us as f64, "");
+    }
+    bar.finish();
+    out.finish()?;
+    if let Some(f) = files {
+        f.finish()?;
+    }
+    eprintln!(
+        "wrote {}/intensity.npy, t_us.npy, events.aedat and params.json",
+        dir.display()
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set(pairs: &[&str]) -> Vec<(String, String)> {
+        pairs
+            .iter()
+            .map(|p| Overrides::parse_set(p).unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn the_seed_reaches_every_part_and_sets_change_keys_by_name() {
+        let s = SimSetup::new(9, &set(&["world.people.count=2", "camera.render_hz=500"])).unwrap();
+        assert_eq!((s.world.seed, s.camera.seed, s.autopilot.seed), (9, 9, 9));
+        assert_eq!((s.world.people.count, s.camera.render_hz), (2, 500.0));
+        let e = SimSetup::new(1, &set(&["camera.render_hertz=500"])).unwrap_err();
+        assert!(e.to_string().contains("render_hertz"), "{e}");
+        let e = SimSetup::new(1, &set(&["cam.render_hz=500"])).unwrap_err();
+        assert!(e.to_string().contains("cam"), "{e}");
+        let bad = SimSetup::new(1, &set(&["camera.render_hz=0"])).unwrap();
+        let e = bad.validate().unwrap_err();
+        assert!(e.to_string().starts_with("camera.render_hz"), "{e}");
+    }
+}

@@ -1,0 +1,6 @@
+//! The crate's integration tests: one binary.
+
+mod build;
+mod common;
+mod eval;
+mod format;
