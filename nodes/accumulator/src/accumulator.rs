@@ -248,6 +248,7 @@ impl Accumulator {
     /// event; an event at or after the end of the window completes the frame (if it holds any
     /// event) and belongs to the next window, which is the grid window that contains it (empty
     /// windows are skipped). An event earlier than the window starts a new grid at its time.
+    /// With `dvs_enabled = false` the events only count towards the event rate.
     pub fn push_events(&mut self, events: &[DvsEvent], mut on_frame: impl FnMut(&DvsFrame<'_>)) {
         let (Some(first), Some(last)) = (events.first(), events.last()) else {
             return;
@@ -258,6 +259,9 @@ impl Accumulator {
         }
         self.last_event_t_us = Some(last.t_us);
         self.note_rate(last.t_us, events.len());
+        if !self.params.dvs_enabled {
+            return;
+        }
         let rejected = match (self.params.filter_enabled, self.params.mode) {
             (true, FrameMode::Events) => self.run::<true, false>(events, &mut on_frame),
             (false, FrameMode::Events) => self.run::<false, false>(events, &mut on_frame),

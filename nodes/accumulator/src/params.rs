@@ -86,6 +86,10 @@ pub struct AccumulatorParams {
     /// the last event of the previous *emitted* frame is dropped (counted, not emitted);
     /// finite and at least 0. Default 0.0 (no limit).
     pub min_frame_interval_ms: f64,
+    /// Turn DVS events into CNN inputs (histograms). Default true; false with `aps_enabled`
+    /// makes a conventional camera of the DAVIS: only its APS frames reach the CNN (the event
+    /// rate is still measured for `aps_min_event_rate_hz`).
+    pub dvs_enabled: bool,
     /// Turn APS frames into CNN inputs too. Default true.
     pub aps_enabled: bool,
     /// Drop APS frames while the DVS event rate is below this, in events per second of sensor
@@ -111,6 +115,7 @@ impl Default for AccumulatorParams {
             filter_subsample_shift: 0,
             filter_let_first_event_through: true,
             min_frame_interval_ms: 0.0,
+            dvs_enabled: true,
             aps_enabled: true,
             aps_min_event_rate_hz: 0.0,
             aps_rate_window_ms: 100.0,

@@ -456,3 +456,22 @@ fn the_aps_gate_follows_the_dvs_event_rate_over_its_window() {
     let mut acc = Accumulator::new(&on, 240, 180).unwrap();
     assert!(acc.aps_wanted(), "threshold 0: every APS frame is wanted");
 }
+
+#[test]
+fn without_dvs_the_events_make_no_input_but_still_count_for_the_aps_gate() {
+    let params = AccumulatorParams {
+        dvs_enabled: false,
+        events_per_frame: 3,
+        aps_min_event_rate_hz: 1.0,
+        ..AccumulatorParams::default()
+    };
+    let mut acc = davis(&params);
+    let events: Vec<DvsEvent> = (0..100)
+        .map(|i| DvsEvent::new(i * 100, 120, 90, true))
+        .collect();
+    let mut frames = 0;
+    acc.push_events(&events, |_| frames += 1);
+    assert_eq!(frames, 0);
+    assert!(acc.dvs_event_rate_hz() > 1.0);
+    assert!(acc.aps_wanted());
+}

@@ -41,27 +41,8 @@ impl Drop for TempDir {
     }
 }
 
-/// SplitMix64, for deterministic test data.
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `0..1`.
-    pub fn unit(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-}
+/// SplitMix64, for deterministic test data (the inferencer's own).
+pub use predator_inferencer::SplitMix64 as Rng;
 
 /// A sample of `side` with seeded values; a target unless `class` is 9.
 pub fn sample(class: u8, origin: u8, side: u16, seed: u64) -> Sample {
