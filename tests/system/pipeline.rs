@@ -132,7 +132,14 @@ fn the_shipped_default_config_runs_and_reports() {
     let names: Vec<&str> = nodes.iter().map(|n| n["node"].as_str().unwrap()).collect();
     assert_eq!(
         names,
-        ["world", "sensor", "oracle", "extractor", "controller"],
+        [
+            "world",
+            "sensor",
+            "accumulator",
+            "inferencer",
+            "extractor",
+            "controller"
+        ],
         "{report}"
     );
     for node in nodes {
