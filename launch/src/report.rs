@@ -130,6 +130,17 @@ pub fn format_us(us: f32) -> String {
     }
 }
 
+/// Whether the simulated camera kept up: a sensor node that lost world states (its input
+/// buffer overflowed) or skipped renders counts them as dropped.
+fn camera_json(nodes: &[NodeStatus]) -> serde_json::Value {
+    let dropped: u64 = nodes
+        .iter()
+        .filter(|s| text_of(&s.stage) == "sensor" && s.has_stats == 1)
+        .map(|s| s.stats.dropped)
+        .sum();
+    serde_json::json!({ "dropped": dropped, "fell_behind": dropped > 0 })
+}
+
 /// Prints the final report of a launch; a simulated run adds its chase, perception and
 /// latency sections.
 pub fn print(
@@ -150,6 +161,7 @@ pub fn print(
             if let serde_json::Value::Object(sections) = chase.json() {
                 map.extend(sections);
             }
+            map.insert("camera".into(), camera_json(nodes));
         }
         println!("{v}");
     } else {
@@ -160,6 +172,15 @@ pub fn print(
         print!("{}", table(nodes));
         if let Some(chase) = chase {
             print!("{}", chase.table());
+            let camera = camera_json(nodes);
+            if camera["fell_behind"] == true {
+                println!(
+                    "camera: fell behind its render rate ({} world states or renders lost)",
+                    camera["dropped"]
+                );
+            } else {
+                println!("camera: kept up with its render rate");
+            }
         }
     }
 }

@@ -188,6 +188,7 @@ fn assert_report_keys(report: &Value) {
             );
         }
     }
+    assert!(report["camera"]["fell_behind"].is_boolean(), "{report}");
     let l = &report["latency_us"];
     if l["samples"].as_u64().unwrap() > 0 {
         for key in ["p50", "p99"] {
