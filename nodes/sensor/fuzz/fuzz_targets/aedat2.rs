@@ -6,7 +6,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use predator_sensor::aedat2::{Aedat2Options, Aedat2Reader, Chip, Packet};
+use predator_sensor::aedat2::{Aedat2Options, Aedat2Reader, Chip};
+use predator_sensor::Packet;
 
 /// A PRED18-era header: no `#End Of ASCII Header` line.
 const HEADER: &[u8] = b"#!AER-DAT2.0\r\n# AEChip: eu.seebetter.ini.chips.davis.DAVIS240C\r\n";
