@@ -453,6 +453,8 @@ mod tests {
             x_px,
             width_px,
             bearing_deg: bearing,
+            // As a label file: sizes by the box width.
+            distance_m: f32::NAN,
             ..GroundTruth::default()
         }
     }
