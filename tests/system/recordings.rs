@@ -166,9 +166,23 @@ fn the_shipped_replay_config_checks_once_its_recording_exists() {
     let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config");
     let config_dir = s.dir.join("config");
     std::fs::create_dir_all(&config_dir).unwrap();
-    for f in ["replay.toml", "iceoryx2.toml", "sim.toml", "robot.toml"] {
+    let configs = [
+        "replay.toml",
+        "sim.toml",
+        "sim-oracle.toml",
+        "sim-aps15.toml",
+        "robot.toml",
+    ];
+    for f in configs.iter().chain(&["iceoryx2.toml"]) {
         std::fs::copy(shipped.join(f), config_dir.join(f)).unwrap();
     }
+    // The simulation's configs name the shipped weights beside the config folder.
+    std::fs::create_dir_all(s.dir.join("models")).unwrap();
+    std::fs::copy(
+        shipped.join("../models/pred18.safetensors"),
+        s.dir.join("models/pred18.safetensors"),
+    )
+    .unwrap();
     let replay = config_dir.join("replay.toml");
     let out = run(&["check", replay.to_str().unwrap()]);
     assert!(!out.status.success(), "a missing recording must not check");
@@ -182,7 +196,7 @@ fn the_shipped_replay_config_checks_once_its_recording_exists() {
         "--seconds",
         "0.2",
     ]);
-    for f in ["replay.toml", "sim.toml", "robot.toml"] {
+    for f in configs {
         run_ok(&["check", config_dir.join(f).to_str().unwrap()]);
     }
 }
