@@ -43,6 +43,10 @@ pub struct FramesArgs {
     /// Stop after N inputs.
     #[arg(long, value_name = "N")]
     pub max: Option<u64>,
+    /// With --json: run this CNN (safetensors) on each input and add its 10 `probabilities`, so
+    /// any tool can compare our forward pass with another (e.g. models/pred18.safetensors).
+    #[arg(long, value_name = "FILE")]
+    pub weights: Option<PathBuf>,
 }
 
 fn params(opts: &FramesArgs) -> anyhow::Result<AccumulatorParams> {
@@ -131,6 +135,21 @@ pub fn run(opts: &FramesArgs) -> anyhow::Result<()> {
     let (mut dvs, mut aps) = (0u64, 0u64);
     let mut input = Box::<CnnInput>::default();
     let mut packet = Packet::default();
+    let mut network = match &opts.weights {
+        Some(path) => {
+            let model = predator_inferencer::Model::load(path)?;
+            if model.arch().input_side != side {
+                bail!(
+                    "{} takes {}x{} inputs; the accumulator makes {side}x{side}",
+                    path.display(),
+                    model.arch().input_side,
+                    model.arch().input_side
+                );
+            }
+            Some(predator_inferencer::Inferencer::new(&model))
+        }
+        None => None,
+    };
 
     let mut emit = |input: &CnnInput| -> anyhow::Result<bool> {
         let values = input.image().context("an input with an invalid side")?;
@@ -149,7 +168,15 @@ pub fn run(opts: &FramesArgs) -> anyhow::Result<()> {
         if opts.json {
             let class = truth.as_ref().and_then(|t| t.class_at(input.last_t_us));
             let rows: Vec<_> = values.chunks(side).map(|r| json!(r)).collect();
-            let line = json!({
+            let probabilities = match network.as_mut() {
+                Some(n) => {
+                    let mut p = [0.0f32; predator_messages::CNN_OUTPUTS];
+                    n.infer(values, &mut p)?;
+                    Some(p)
+                }
+                None => None,
+            };
+            let mut line = json!({
                 "index": count.get(),
                 "origin": origin,
                 "first_t_us": input.first_t_us,
@@ -160,6 +187,9 @@ pub fn run(opts: &FramesArgs) -> anyhow::Result<()> {
                 "class_name": class.map(|c| CNN_OUTPUT_NAMES[c]),
                 "values": rows,
             });
+            if let Some(p) = probabilities {
+                line["probabilities"] = json!(p);
+            }
             if writeln!(out, "{line}").is_err() {
                 return Ok(false); // stdout closed (`| head`): done
             }
