@@ -60,6 +60,10 @@ pub struct RestartPolicy {
     pub backoff_ms: u64,
     /// Longest wait before a restart, in ms (default: `backoff_ms`, so no growth).
     pub backoff_max_ms: Option<u64>,
+    /// Watchdog: restart the node when it has published no counters for this long, in seconds
+    /// (at least 3, the time after which `status` shows it `unresponsive`). Default: none, an
+    /// unresponsive node is shown and reported but left alone.
+    pub unresponsive_s: Option<f64>,
 }
 
 impl Default for RestartPolicy {
@@ -70,6 +74,7 @@ impl Default for RestartPolicy {
             window_s: 60.0,
             backoff_ms: 200,
             backoff_max_ms: None,
+            unresponsive_s: None,
         }
     }
 }
@@ -550,6 +555,16 @@ fn check_restart(
             restart.span(),
             &format!("{key}.backoff_max_ms"),
             "must be at least backoff_ms".into(),
+        ));
+    }
+    let least_s = predator_messages::UNRESPONSIVE_AFTER_MS as f64 / 1000.0;
+    if r.unresponsive_s
+        .is_some_and(|s| !(s.is_finite() && (least_s..=3600.0).contains(&s)))
+    {
+        return Err(ctx.at(
+            restart.span(),
+            &format!("{key}.unresponsive_s"),
+            format!("must be in {least_s}..=3600 seconds"),
         ));
     }
     Ok(())

@@ -40,6 +40,11 @@ pub struct NodeLine {
     pub last_latency_us: f32,
     /// p99 latency from the origin, µs.
     pub p99_latency_us: f32,
+    /// Age of the newest counters of the running process, in seconds (none: no counters yet,
+    /// or not running).
+    pub stats_age_s: Option<f64>,
+    /// Time without counters since launch (frozen, deadlocked or starved), in seconds.
+    pub unresponsive_s: f64,
 }
 
 impl NodeLine {
@@ -62,6 +67,8 @@ impl NodeLine {
             rejected: s.stats.rejected,
             last_latency_us: s.stats.last_latency_us,
             p99_latency_us: s.stats.p99_latency_us,
+            stats_age_s: (s.stats_age_ms != u32::MAX).then(|| f64::from(s.stats_age_ms) / 1000.0),
+            unresponsive_s: s.unresponsive_ms as f64 / 1000.0,
         }
     }
 }
@@ -69,7 +76,7 @@ impl NodeLine {
 /// A table of `nodes` for people.
 pub fn table(nodes: &[NodeStatus]) -> String {
     let mut out = format!(
-        "{:<14} {:<12} {:>8} {:<9} {:>9} {:>4} {:>9} {:>9} {:>8} {:>8} {:>7} {:>6} {:>10}\n",
+        "{:<14} {:<12} {:>8} {:<12} {:>9} {:>4} {:>9} {:>9} {:>8} {:>8} {:>7} {:>6} {:>10}\n",
         "NODE",
         "STAGE",
         "PID",
@@ -102,7 +109,7 @@ pub fn table(nodes: &[NodeStatus]) -> String {
         };
         out +=
             &format!(
-            "{:<14} {:<12} {:>8} {:<9} {:>8.1}s {:>4} {:>9} {:>9} {:>8} {:>8} {:>7} {:>6} {:>10}\n",
+            "{:<14} {:<12} {:>8} {:<12} {:>8.1}s {:>4} {:>9} {:>9} {:>8} {:>8} {:>7} {:>6} {:>10}\n",
             l.node,
             l.stage,
             if l.pid == 0 { "-".to_string() } else { l.pid.to_string() },
@@ -117,6 +124,21 @@ pub fn table(nodes: &[NodeStatus]) -> String {
             stale,
             lat
         );
+    }
+    for s in nodes {
+        let l = NodeLine::of(s);
+        if s.state == predator_messages::NODE_UNRESPONSIVE {
+            out += &format!(
+                "{}: unresponsive, no counters for {:.1} s\n",
+                l.node,
+                l.stats_age_s.unwrap_or(0.0)
+            );
+        } else if l.unresponsive_s > 0.0 {
+            out += &format!(
+                "{}: was unresponsive for {:.1} s in all\n",
+                l.node, l.unresponsive_s
+            );
+        }
     }
     out
 }

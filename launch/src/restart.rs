@@ -78,6 +78,7 @@ mod tests {
             window_s: 10.0,
             backoff_ms: 100,
             backoff_max_ms,
+            unresponsive_s: None,
         }
     }
 

@@ -6,14 +6,18 @@ use std::time::{Duration, Instant};
 
 use predator_messages::{
     fixed_text, NodeStats, NodeStatus, NODE_BACKOFF, NODE_EXITED, NODE_FAILED, NODE_RUNNING,
-    NODE_STARTING, NODE_STOPPING,
+    NODE_STARTING, NODE_STOPPING, NODE_UNRESPONSIVE, UNRESPONSIVE_AFTER_MS,
 };
 use predator_runtime::Instance;
 use rustix::process::Signal;
 
-use crate::config::NodeSpec;
+use crate::config::{NodeKind, NodeSpec};
 use crate::process;
 use crate::restart::{ExitDecision, RestartTracker};
+
+/// Time a built-in stage may take from its start to its first counters before the silence
+/// counts (loading weights, joining ROS 2 on a loaded machine).
+pub const START_GRACE: Duration = Duration::from_secs(10);
 
 /// How a node's last process ended.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -56,6 +60,13 @@ pub struct Supervised {
     /// Counts every process started for this node; lets a caller wait for "the next one".
     pub generation: u64,
     stats: Option<NodeStats>,
+    /// When the current process last published counters.
+    stats_at: Option<Instant>,
+    /// Since when (its last counters) the current process has been silent, once that is
+    /// longer than [`UNRESPONSIVE_AFTER_MS`].
+    unresponsive_since: Option<Instant>,
+    /// Unresponsive time of the episodes that ended, since launch.
+    unresponsive_total: Duration,
 }
 
 impl Supervised {
@@ -67,6 +78,21 @@ impl Supervised {
     /// The `NODE_*` state.
     pub fn state(&self) -> u8 {
         self.state
+    }
+
+    /// Unresponsive time since launch, the episode going on included.
+    pub fn unresponsive_for(&self, now: Instant) -> Duration {
+        self.unresponsive_total
+            + self
+                .unresponsive_since
+                .map_or(Duration::ZERO, |since| now.saturating_duration_since(since))
+    }
+
+    /// Ends an unresponsive episode (counters came again, or the process ended).
+    fn end_unresponsive(&mut self, now: Instant) {
+        if let Some(since) = self.unresponsive_since.take() {
+            self.unresponsive_total += now.saturating_duration_since(since);
+        }
     }
 }
 
@@ -88,6 +114,20 @@ pub enum Event {
         pid: u32,
         /// How.
         exit: ExitInfo,
+    },
+    /// A running node published no counters for [`UNRESPONSIVE_AFTER_MS`].
+    Unresponsive {
+        /// The node.
+        node: String,
+        /// Its pid.
+        pid: u32,
+    },
+    /// An unresponsive node is restarted by its `unresponsive_s` watchdog.
+    Watchdog {
+        /// The node.
+        node: String,
+        /// How long it had been silent.
+        silent: Duration,
     },
     /// A node will not be started again.
     GaveUp {
@@ -132,6 +172,9 @@ impl Supervisor {
                 last_pid: 0,
                 generation: 0,
                 stats: None,
+                stats_at: None,
+                unresponsive_since: None,
+                unresponsive_total: Duration::ZERO,
             })
             .collect();
         Self {
@@ -169,6 +212,8 @@ impl Supervisor {
                 node.started = Instant::now();
                 node.generation += 1;
                 node.stats = None;
+                node.stats_at = None;
+                node.unresponsive_since = None;
                 events.push(Event::Started {
                     node: node.spec.name.clone(),
                     pid,
@@ -224,6 +269,7 @@ impl Supervisor {
                         node.kill_at = None;
                         node.last_exit = Some(exit);
                         node.last_pid = pid;
+                        node.end_unresponsive(now);
                         events.push(Event::Exited {
                             node: node.spec.name.clone(),
                             pid,
@@ -245,6 +291,25 @@ impl Supervisor {
                         }
                     }
                     Ok(None) => {
+                        let silent_limit = Duration::from_millis(UNRESPONSIVE_AFTER_MS);
+                        // A built-in stage publishes counters every second once its loop runs;
+                        // one silent since its start (plus a grace for slow starts) is stuck
+                        // too. An external command is judged only once it published some.
+                        let silent_since = node.stats_at.or_else(|| {
+                            matches!(node.spec.kind, NodeKind::Builtin(_))
+                                .then_some(node.started + START_GRACE)
+                        });
+                        if let Some(at) = silent_since {
+                            if node.unresponsive_since.is_none()
+                                && now.saturating_duration_since(at) >= silent_limit
+                            {
+                                node.unresponsive_since = Some(at);
+                                events.push(Event::Unresponsive {
+                                    node: node.spec.name.clone(),
+                                    pid: child.id(),
+                                });
+                            }
+                        }
                         if node.kill_at.is_some_and(|t| now >= t) {
                             tracing::warn!(node = %node.spec.name, "did not stop in time: SIGKILL");
                             process::signal_group(child, Signal::KILL);
@@ -254,12 +319,38 @@ impl Supervisor {
                     Err(e) => tracing::error!(node = %node.spec.name, error = %e, "cannot wait"),
                 }
             }
+            self.watchdog(i, now, &mut events);
             let node = &self.nodes[i];
             if node.child.is_none() && node.restart_at.is_some_and(|t| now >= t) {
                 self.start(i, &mut events);
             }
         }
         events
+    }
+
+    /// Restarts node `i` when its policy has a watchdog (`unresponsive_s`) and it has been
+    /// silent that long. SIGCONT goes with the SIGTERM, so a node frozen by SIGSTOP can end
+    /// cleanly; one that cannot is killed after the stop timeout, as with any restart.
+    fn watchdog(&mut self, i: usize, now: Instant, events: &mut Vec<Event>) {
+        let node = &self.nodes[i];
+        let (Some(limit_s), Some(since), Some(child)) = (
+            node.spec.restart.unresponsive_s,
+            node.unresponsive_since,
+            node.child.as_ref(),
+        ) else {
+            return;
+        };
+        let silent = now.saturating_duration_since(since);
+        if node.state == NODE_STOPPING || silent < Duration::from_secs_f64(limit_s) {
+            return;
+        }
+        process::signal_group(child, Signal::CONT);
+        events.push(Event::Watchdog {
+            node: node.spec.name.clone(),
+            silent,
+        });
+        let spec = node.spec.clone();
+        self.restart(i, spec);
     }
 
     /// Restarts node `i` with `spec` (a reread config section): SIGTERM, SIGKILL after the stop
@@ -323,6 +414,18 @@ impl Supervisor {
             if node.pid() == Some(stats.pid) || (node.child.is_none() && node.last_pid == stats.pid)
             {
                 node.stats = Some(stats);
+                if node.child.is_some() {
+                    let now = Instant::now();
+                    node.stats_at = Some(now);
+                    if let Some(since) = node.unresponsive_since {
+                        tracing::info!(
+                            node = %node.spec.name,
+                            silent_s = now.saturating_duration_since(since).as_secs_f64(),
+                            "node responsive again"
+                        );
+                    }
+                    node.end_unresponsive(now);
+                }
             }
         }
     }
@@ -339,11 +442,23 @@ impl Supervisor {
             code: -1,
             signal: 0,
         });
+        let now = Instant::now();
+        let unresponsive = node.child.is_some() && node.unresponsive_since.is_some();
+        let mut stats = node.stats.unwrap_or_default();
+        if unresponsive {
+            // Its last rates are old news: a frozen node moves nothing.
+            stats.in_rate_hz = 0.0;
+            stats.out_rate_hz = 0.0;
+        }
         NodeStatus {
             node: fixed_text(&node.spec.name),
             stage: fixed_text(&node.spec.stage_label()),
             pid: node.pid().unwrap_or(0),
-            state: node.state,
+            state: if unresponsive && node.state == NODE_RUNNING {
+                NODE_UNRESPONSIVE
+            } else {
+                node.state
+            },
             has_stats: node.stats.is_some() as u8,
             uptime_ms: if node.child.is_some() {
                 node.started.elapsed().as_millis() as u64
@@ -353,7 +468,14 @@ impl Supervisor {
             restarts: node.restarts,
             last_exit_code: exit.code,
             last_signal: exit.signal,
-            stats: node.stats.unwrap_or_default(),
+            stats_age_ms: match (node.child.is_some(), node.stats_at) {
+                (true, Some(at)) => {
+                    u32::try_from(now.saturating_duration_since(at).as_millis()).unwrap_or(u32::MAX)
+                }
+                _ => u32::MAX,
+            },
+            unresponsive_ms: node.unresponsive_for(now).as_millis() as u64,
+            stats,
             ..NodeStatus::default()
         }
     }

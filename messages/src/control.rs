@@ -76,6 +76,14 @@ pub const NODE_EXITED: u8 = 3;
 pub const NODE_FAILED: u8 = 4;
 /// Node state: being stopped.
 pub const NODE_STOPPING: u8 = 5;
+/// Node state: its process runs, but it published no counters for
+/// [`UNRESPONSIVE_AFTER_MS`] (frozen with SIGSTOP, deadlocked, or starved).
+pub const NODE_UNRESPONSIVE: u8 = 6;
+/// A running node that published no counters for this long, in ms, is shown as
+/// [`NODE_UNRESPONSIVE`]. Stages publish theirs every second; a built-in stage's silence counts
+/// from its first counters, or from 10 s after its start; an external command's only once it
+/// published some.
+pub const UNRESPONSIVE_AFTER_MS: u64 = 3000;
 
 /// Names of the `NODE_*` states.
 pub fn node_state_name(state: u8) -> &'static str {
@@ -86,13 +94,14 @@ pub fn node_state_name(state: u8) -> &'static str {
         NODE_EXITED => "exited",
         NODE_FAILED => "failed",
         NODE_STOPPING => "stopping",
+        NODE_UNRESPONSIVE => "unresponsive",
         _ => "unknown",
     }
 }
 
 /// What the launcher knows about one node.
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("predator::v1::NodeStatus")]
+#[type_name("predator::v2::NodeStatus")]
 #[repr(C)]
 pub struct NodeStatus {
     /// Node name, NUL-padded UTF-8.
@@ -115,15 +124,18 @@ pub struct NodeStatus {
     pub last_exit_code: i32,
     /// Signal that killed the last process (0: none).
     pub last_signal: i32,
-    /// Zero.
-    pub reserved2: u32,
-    /// The newest counters the node published.
+    /// Age of the newest counters of the current process, in ms ([`u32::MAX`]: none yet, or
+    /// not running).
+    pub stats_age_ms: u32,
+    /// Time the node was unresponsive since launch, all episodes together, in ms.
+    pub unresponsive_ms: u64,
+    /// The newest counters the node published (rates zero while unresponsive).
     pub stats: NodeStats,
 }
 
 /// The launcher's answer to a [`ControlRequest`].
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("predator::v1::ControlReply")]
+#[type_name("predator::v2::ControlReply")]
 #[repr(C)]
 pub struct ControlReply {
     /// 1 when the command was carried out.

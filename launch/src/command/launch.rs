@@ -143,7 +143,7 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
         last_cleanup: Instant::now(),
         chase,
     };
-    let outcome = waitset.wait_and_process(|id| {
+    let outcome = predator_runtime::signals::wait_and_process(&waitset, |id| {
         if id.has_event_from(&control_guard) {
             launcher.on_control(&control);
         }
@@ -274,6 +274,10 @@ impl Launcher {
         for request in self.stop_replies.drain(..) {
             control::answer(request, &reply(&self.sup, true, "stopping"));
         }
+        // Exits that happened since the last tick: a node that ended by itself is shown exited.
+        for event in self.sup.poll() {
+            log_event(&event);
+        }
         self.drain_stats();
         let mut final_status: Vec<_> = (0..self.sup.nodes().len())
             .map(|i| self.sup.status(i))
@@ -384,6 +388,17 @@ fn log_event(event: &Event) {
             tracing::warn!(node = %node, pid, code = exit.code, signal = exit.signal, "node exited")
         }
         Event::Exited { node, pid, .. } => tracing::info!(node = %node, pid, "node exited"),
+        Event::Unresponsive { node, pid } => tracing::warn!(
+            node = %node,
+            pid,
+            silent_s = predator_messages::UNRESPONSIVE_AFTER_MS as f64 / 1000.0,
+            "node unresponsive: no counters (frozen, deadlocked or starved?)"
+        ),
+        Event::Watchdog { node, silent } => tracing::warn!(
+            node = %node,
+            silent_s = silent.as_secs_f64(),
+            "watchdog: restarting the unresponsive node"
+        ),
         Event::GaveUp { node, reason } => {
             tracing::error!(node = %node, reason = %reason, "node given up; the others keep running")
         }

@@ -69,6 +69,7 @@ pub mod logging;
 mod params;
 mod payload;
 mod ports;
+pub mod signals;
 mod stage;
 pub mod stats;
 

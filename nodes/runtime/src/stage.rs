@@ -387,7 +387,7 @@ impl StageNode<ipc::Service> {
 
         tracing::info!(node = %self.name, instance = %self.instance.name(), "stage running");
         let mut failure = None;
-        let outcome = waitset.wait_and_process(|id| {
+        let outcome = crate::signals::wait_and_process(&waitset, |id| {
             let mut step = || -> Result<Flow, RuntimeError> {
                 for (input, guard) in inputs.iter().zip(&guards) {
                     if id.has_event_from(guard) {
@@ -431,7 +431,7 @@ impl StageNode<ipc::Service> {
             return Err(e);
         }
         match outcome {
-            Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
+            Ok(WaitSetRunResult::TerminationRequest) => {
                 tracing::info!(node = %self.name, "stopping on signal");
                 Ok(Stop::Signal)
             }
