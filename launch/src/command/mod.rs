@@ -16,6 +16,7 @@ pub mod node;
 pub mod probe;
 pub mod recording;
 pub mod sim;
+pub mod sim_chase;
 pub mod stages;
 pub mod train;
 

@@ -28,6 +28,10 @@ pub enum SimCommand {
     /// event model: intensity.npy (float32, T x 180 x 240, linear, row 0 at the bottom),
     /// t_us.npy (int64), events.aedat (AEDAT 2.0) and params.json (every model parameter).
     Render(RenderArgs),
+    /// Score a simulated launch config's chase in seconds: its world, camera truth, oracle,
+    /// extractor and controller in this process on simulated time (no pipeline, no real time,
+    /// the same result on every machine). Captures, time to capture, collisions, FSM shares.
+    Chase(crate::command::sim_chase::ChaseArgs),
 }
 
 /// The flags both subcommands share.
@@ -185,6 +189,7 @@ impl SimCommand {
         match self {
             Self::Record(args) => record(&args),
             Self::Render(args) => render(&args),
+            Self::Chase(args) => crate::command::sim_chase::run(&args),
         }
     }
 }

@@ -170,6 +170,36 @@ impl Repulsion {
     };
 }
 
+/// The laser returns that are the prey itself while it is approached: a sector around its
+/// bearing. They neither repel nor count for the zones, unless nearer than `standoff_m`, so the
+/// robot can close on its target without taking it for an obstacle, and still never rams it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PreySector {
+    /// Direction of the prey in radians, robot frame (counter-clockwise positive, as the scan).
+    pub centre_rad: f64,
+    /// Half the sector's width in radians.
+    pub half_width_rad: f64,
+    /// Returns in the sector nearer than this, in metres, count as usual.
+    pub standoff_m: f64,
+}
+
+impl PreySector {
+    fn masks(&self, angle_rad: f64, range_m: f64) -> bool {
+        range_m > self.standoff_m
+            && wrap_angle(angle_rad - self.centre_rad).abs() <= self.half_width_rad
+    }
+}
+
+/// [`repulsion`] with the returns of `prey`'s sector left out (see [`PreySector`]); a scan
+/// whose angles are not finite masks nothing.
+pub fn repulsion_without_prey(
+    params: &FieldParams,
+    scan: &ScanView,
+    prey: Option<&PreySector>,
+) -> Repulsion {
+    field_of(params, scan, prey)
+}
+
 /// The repulsive field of one scan. `params` must have passed [`FieldParams::validate`].
 ///
 /// A return is valid when it is finite, positive and within `range_min_m..=range_max_m` (a
@@ -177,6 +207,10 @@ impl Repulsion {
 /// ignored, so an empty or all-invalid scan is [`Zone::Clear`]. When the scan's angles are not
 /// finite the distances still give the zone, but there is no force.
 pub fn repulsion(params: &FieldParams, scan: &ScanView) -> Repulsion {
+    field_of(params, scan, None)
+}
+
+fn field_of(params: &FieldParams, scan: &ScanView, prey: Option<&PreySector>) -> Repulsion {
     let range_min = if scan.range_min_m.is_finite() {
         f64::from(scan.range_min_m).max(0.0)
     } else {
@@ -205,11 +239,14 @@ pub fn repulsion(params: &FieldParams, scan: &ScanView) -> Repulsion {
         if !(r.is_finite() && r > 0.0 && (range_min..=range_max).contains(&r)) {
             continue;
         }
+        let angle = angle_min + i as f64 * increment;
+        if geometry && prey.is_some_and(|p| p.masks(angle, r)) {
+            continue;
+        }
         nearest = nearest.min(r);
         if !geometry {
             continue;
         }
-        let angle = angle_min + i as f64 * increment;
         let (sin, cos) = angle.sin_cos();
         if cos > 0.0 {
             nearest_ahead = nearest_ahead.min(r);

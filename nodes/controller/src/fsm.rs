@@ -28,7 +28,9 @@ use predator_messages::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::field::{repulsion, wrap_angle, FieldParams, Repulsion, ScanView, Zone};
+use crate::field::{
+    repulsion_without_prey, wrap_angle, FieldParams, PreySector, Repulsion, ScanView, Zone,
+};
 use predator_runtime::{Bounds, ParamError, Relation};
 
 /// Largest forward speed of the robot in m/s (the Summit XL's limit as this project takes it);
@@ -115,6 +117,14 @@ pub struct FsmParams {
     /// PRED18's pure rotation (0) an obstacle close behind the robot would hold it still until
     /// the obstacle moved; creeping away from it only happens with nothing ahead in the hard zone.
     pub avoid_escape_linear_mps: f64,
+    /// Half-width of the sector around a visible prey's bearing whose laser returns are the
+    /// prey itself and so no obstacle, in degrees; `[0, 90]`. Default 0 (PRED18: the prey is an
+    /// obstacle like any other, so the hard zone stops the approach at `safety_radius_m` from
+    /// it). With a sector, the approach can close to `prey_standoff_m`.
+    pub prey_mask_half_width_deg: f64,
+    /// Returns in the prey's sector nearer than this still count as obstacles, in metres;
+    /// `(0, 100]`. Default 0.35.
+    pub prey_standoff_m: f64,
 }
 
 impl Default for FsmParams {
@@ -138,6 +148,8 @@ impl Default for FsmParams {
             avoid_release_margin_m: 0.1,
             avoid_aligned_rad: 0.1,
             avoid_escape_linear_mps: 0.1,
+            prey_mask_half_width_deg: 0.0,
+            prey_standoff_m: 0.35,
         }
     }
 }
@@ -215,6 +227,16 @@ impl FsmParams {
             "avoid_aligned_rad",
             self.avoid_aligned_rad,
             Bounds::closed(0.0, PI),
+        )?;
+        ParamError::check(
+            "prey_mask_half_width_deg",
+            self.prey_mask_half_width_deg,
+            Bounds::closed(0.0, 90.0),
+        )?;
+        ParamError::check(
+            "prey_standoff_m",
+            self.prey_standoff_m,
+            Bounds::positive(100.0),
         )?;
         Ok(())
     }
@@ -433,14 +455,15 @@ impl Controller {
     /// Decides the velocity for `inputs`. Cheap (one pass over the scan), and repeated identical
     /// inputs give identical commands, except that timers advance with `inputs.now`.
     pub fn step(&mut self, inputs: &Inputs) -> Command {
-        let scan = inputs
-            .scan
-            .filter(|(_, age)| *age <= self.scan_deadline)
-            .map(|(scan, _)| repulsion(&self.field, &scan));
         let prey = inputs
             .prey
             .filter(|(_, age)| *age <= self.perception_deadline)
             .map(|(prey, _)| prey);
+        let sector = prey.and_then(|p| self.prey_sector(&p));
+        let scan = inputs
+            .scan
+            .filter(|(_, age)| *age <= self.scan_deadline)
+            .map(|(scan, _)| repulsion_without_prey(&self.field, &scan, sector.as_ref()));
         let nearest = scan.map_or(f32::INFINITY, |f| f.nearest_m);
         let (prey, field) = match (prey, scan) {
             (Some(prey), Some(field)) => (prey, field),
@@ -482,6 +505,27 @@ impl Controller {
             stop_reason: StopReason::None,
             nearest_obstacle_m: nearest,
         }
+    }
+
+    /// The laser sector that is the prey, when it is visible and masking is on.
+    fn prey_sector(&self, prey: &Prey) -> Option<PreySector> {
+        let half_width = self.fsm.prey_mask_half_width_deg;
+        if half_width <= 0.0 {
+            return None;
+        }
+        let bearing_deg = match prey.side {
+            _ if !matches!(prey.side, SIDE_LEFT | SIDE_CENTER | SIDE_RIGHT) => return None,
+            _ if prey.bearing_deg.is_finite() => f64::from(prey.bearing_deg),
+            SIDE_LEFT => -HALF_FOV_DEG * 2.0 / 3.0,
+            SIDE_RIGHT => HALF_FOV_DEG * 2.0 / 3.0,
+            _ => 0.0,
+        };
+        Some(PreySector {
+            // The bearing is positive to the right, the scan's angles to the left.
+            centre_rad: -bearing_deg.to_radians(),
+            half_width_rad: half_width.to_radians(),
+            standoff_m: self.fsm.prey_standoff_m,
+        })
     }
 
     fn safe_stop(&mut self, reason: StopReason, nearest: f32) -> Command {

@@ -18,6 +18,12 @@
 //! the previous size and takes the new side. With no previous decision (the start, or after a
 //! reset) anything is accepted.
 //!
+//! The rules are there to ride out a glitch of the CNN, not to deny what it keeps saying: with a
+//! timeout ([`Constraints::with_timeout`]), candidates refused for that long in a row (sensor
+//! time) are accepted. Without one (the original's behaviour), a prey that really left through
+//! the centre (a fast turn, an occlusion, a prey driven away after a catch) would stay "centre"
+//! as long as the CNN says "none".
+//!
 //! With rules 1 and 3 on, a prey that appears in the centre while the final decision is N stays
 //! N until it is seen left or right (and, after having left by one side, until it is seen on that
 //! side): that is the original's behaviour, and the reason each rule can be switched off.
@@ -63,6 +69,10 @@ pub struct Constraints {
     /// The side of the final decision just before the current stretch of N (`None` when the
     /// stretch began at the start).
     side_before_none: Option<Side>,
+    /// Candidates refused this long in a row are accepted, in µs of sensor time.
+    timeout_us: Option<i64>,
+    /// Sensor time of the first refusal of the current run of refusals.
+    refused_since_us: Option<i64>,
 }
 
 fn is_pair(a: Side, b: Side, x: Side, y: Side) -> bool {
@@ -72,16 +82,49 @@ fn is_pair(a: Side, b: Side, x: Side, y: Side) -> bool {
 impl Constraints {
     /// A checker with no history.
     pub fn new(rules: Rules) -> Self {
+        Self::with_timeout(rules, None)
+    }
+
+    /// A checker with no history that accepts candidates refused for `timeout_us` of sensor
+    /// time in a row (`None`: never).
+    pub fn with_timeout(rules: Rules, timeout_us: Option<i64>) -> Self {
         Self {
             rules,
             previous: None,
             side_before_none: None,
+            timeout_us,
+            refused_since_us: None,
         }
     }
 
     /// Forgets the history: the next candidate is accepted whatever it is.
     pub fn reset(&mut self) {
-        *self = Self::new(self.rules);
+        *self = Self::with_timeout(self.rules, self.timeout_us);
+    }
+
+    /// [`Self::apply`] for a candidate at sensor time `t_us`: one refused after a run of
+    /// refusals as long as the timeout is accepted.
+    pub fn apply_at(&mut self, candidate: Decision, t_us: i64) -> Decision {
+        let refused = self
+            .previous
+            .is_some_and(|p| self.refuses_side(p, candidate) || self.refuses_size(p, candidate));
+        if !refused {
+            self.refused_since_us = None;
+            return self.apply(candidate);
+        }
+        let since = *self.refused_since_us.get_or_insert(t_us);
+        if self.timeout_us.is_some_and(|limit| t_us - since >= limit) {
+            self.refused_since_us = None;
+            // Taken as it is, with the history of where the prey was: N entered from the
+            // previous side, as any N.
+            let previous = self.previous.take();
+            let decision = self.apply(candidate);
+            if decision.is_none() {
+                self.side_before_none = previous.filter(|p| !p.is_none()).map(|p| p.side());
+            }
+            return decision;
+        }
+        self.apply(candidate)
     }
 
     /// The previous final decision, if any.
@@ -160,6 +203,26 @@ mod tests {
     }
 
     // Classes: 0 L:S 1 L:M 2 L:XL 3 C:S 4 C:M 5 C:XL 6 R:S 7 R:M 8 R:XL 9 N.
+
+    #[test]
+    fn a_candidate_refused_for_the_timeout_in_a_row_is_accepted() {
+        let mut c = Constraints::with_timeout(Rules::ALL, Some(1000));
+        assert_eq!(c.apply_at(class(5), 0).class(), 5);
+        // C:XL -> N is refused until N has been said for 1000 µs in a row.
+        assert_eq!(c.apply_at(class(9), 100).class(), 5);
+        assert_eq!(c.apply_at(class(9), 900).class(), 5);
+        // An accepted candidate ends the run: the clock starts again.
+        assert_eq!(c.apply_at(class(4), 1000).class(), 4);
+        assert_eq!(c.apply_at(class(9), 1100).class(), 4);
+        assert_eq!(c.apply_at(class(9), 2099).class(), 4);
+        assert_eq!(c.apply_at(class(9), 2100).class(), 9);
+        // Back from N the side rules hold again: the prey left from the centre, so either side.
+        assert_eq!(c.apply_at(class(0), 2200).class(), 0);
+        // Without a timeout, the original's behaviour: refused for ever.
+        let mut c = Constraints::new(Rules::ALL);
+        assert_eq!(c.apply_at(class(5), 0).class(), 5);
+        assert_eq!(c.apply_at(class(9), 1_000_000_000).class(), 5);
+    }
 
     #[test]
     fn anything_is_accepted_first_and_with_every_rule_off() {

@@ -135,7 +135,7 @@ impl Extractor {
             params: params.clone(),
             keepalive_ns: params.keepalive_ns(),
             leaky: LeakyFilter::new(params.leaky_step),
-            constraints: Constraints::new(rules),
+            constraints: Constraints::with_timeout(rules, params.constraint_timeout_us()),
             angle: LowPass::new(params.angle_tau_us(), gap_us),
             distance: LowPass::new(params.distance_tau_us(), gap_us),
             last_published: None,
@@ -190,7 +190,7 @@ impl Extractor {
         let p = &self.params;
         let analog = Analog::of(o, p.r, p.kappa);
         let raw = raw_decision(o);
-        let decision = self.constraints.apply(self.leaky.update(raw));
+        let decision = self.constraints.apply_at(self.leaky.update(raw), t_us);
 
         let has_distance = !raw.is_none();
         let (angle, distance) = if has_distance {

@@ -61,6 +61,12 @@ pub struct ExtractorParams {
     /// Refuse a size jump between small and extra large without medium (the paper's addition);
     /// the side still changes. Default true.
     pub constrain_small_xl: bool,
+    /// Accept a final decision that the constraints have refused for this long in a row, in
+    /// ms of sensor time: they ride out a glitch of the CNN, but must not deny for ever what it
+    /// keeps saying (a prey that left through the centre would otherwise stay "centre" while
+    /// the CNN says "none"); `0..=86_400_000`, 0 = never (the original's behaviour).
+    /// Default 1000.0.
+    pub constraint_timeout_ms: f64,
     /// Time constant of the first-order low-pass filter on the angle, in ms of sensor time;
     /// `0..=86_400_000`, 0 = off. Default 100.0: a few CNN outputs at the tens of outputs per
     /// second of 5k-event frames, for at most about a tenth of a second of lag in the steering.
@@ -100,6 +106,7 @@ impl Default for ExtractorParams {
             constrain_left_right: true,
             constrain_resume_side: true,
             constrain_small_xl: true,
+            constraint_timeout_ms: 1000.0,
             angle_tau_ms: 100.0,
             distance_tau_ms: 100.0,
             filter_reset_gap_ms: 1000.0,
@@ -153,6 +160,7 @@ impl ExtractorParams {
                 Bounds::closed(MIN_STEP, MAX_DISTANCE_STEP_M),
             ),
             ("keepalive_ms", self.keepalive_ms, time),
+            ("constraint_timeout_ms", self.constraint_timeout_ms, time),
         ];
         for (parameter, value, bounds) in checks {
             ParamError::check(parameter, value, bounds)?;
@@ -173,6 +181,12 @@ impl ExtractorParams {
     /// `filter_reset_gap_ms` in whole µs, rounded to nearest; only for validated values.
     pub fn filter_reset_gap_us(&self) -> i64 {
         (self.filter_reset_gap_ms * 1000.0).round() as i64
+    }
+
+    /// `constraint_timeout_ms` in whole µs (`None` for 0: never); only for validated values.
+    pub fn constraint_timeout_us(&self) -> Option<i64> {
+        (self.constraint_timeout_ms > 0.0)
+            .then(|| (self.constraint_timeout_ms * 1e3).round() as i64)
     }
 
     /// `keepalive_ms` in whole ns, rounded to nearest; only for validated values.

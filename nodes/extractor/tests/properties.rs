@@ -42,10 +42,10 @@ fn params() -> impl Strategy<Value = ExtractorParams> {
         prop::array::uniform4(any::<bool>()),
         (range(0.0, 2000.0), range(0.0, 2000.0), range(0.001, 2000.0)),
         (any::<bool>(), range(1e-6, 180.0), range(1e-6, 1e6)),
-        (any::<bool>(), range(0.0, 200.0)),
+        (any::<bool>(), range(0.0, 200.0), range(0.0, 2000.0)),
     )
         .prop_map(
-            |((r, kappa, leaky_step), c, (at, dt, gap), (quantize, astep, dstep), (on, ka))| {
+            |((r, kappa, leaky_step), c, (at, dt, gap), (quantize, astep, dstep), (on, ka, ct))| {
                 ExtractorParams {
                     r,
                     kappa,
@@ -62,6 +62,7 @@ fn params() -> impl Strategy<Value = ExtractorParams> {
                     distance_step_m: dstep,
                     publish_on_change_only: on,
                     keepalive_ms: ka,
+                    constraint_timeout_ms: ct,
                 }
             },
         )

@@ -632,3 +632,35 @@ fn an_unknown_side_value_counts_as_not_visible() {
 
 mod params;
 mod props;
+
+#[test]
+fn a_masked_prey_is_approached_where_unmasked_it_stops_the_robot_and_the_standoff_still_holds() {
+    // The prey straight ahead at 0.5 m: inside the 0.7 m hard zone.
+    let prey = at(SIDE_CENTER, 0.0, Some(2.0));
+    let scan = obstacle(0, 0.5);
+    let mut plain = Rig::new(FsmParams::default());
+    assert_eq!(plain.step(prey, &scan).state, FSM_AVOID);
+
+    let masked = FsmParams {
+        prey_mask_half_width_deg: 20.0,
+        ..Default::default()
+    };
+    let mut rig = Rig::new(masked.clone());
+    let c = rig.step(prey, &scan);
+    assert_eq!(c.state, FSM_APPROACH, "{c:?}");
+    assert!(c.linear_mps > 0.0, "{c:?}");
+    assert!(c.nearest_obstacle_m.is_infinite() || c.nearest_obstacle_m > 5.0, "{c:?}");
+
+    // Nearer than the standoff it is an obstacle again.
+    let mut rig = Rig::new(masked.clone());
+    assert_eq!(rig.step(prey, &obstacle(0, 0.3)).state, FSM_AVOID);
+    // An obstacle outside the sector is one as before.
+    let mut rig = Rig::new(masked.clone());
+    assert_eq!(rig.step(prey, &obstacle(60, 0.5)).state, FSM_AVOID);
+    // A prey seen to the left (bearing -20°, scan angle +20°) masks its own side only.
+    let left = at(SIDE_LEFT, -20.0, Some(2.0));
+    let mut rig = Rig::new(masked.clone());
+    assert_ne!(rig.step(left, &obstacle(20, 0.5)).state, FSM_AVOID);
+    let mut rig = Rig::new(masked);
+    assert_eq!(rig.step(left, &obstacle(-20, 0.5)).state, FSM_AVOID);
+}

@@ -1,0 +1,342 @@
+//! `predator sim chase CONFIG`: a simulated launch config's closed loop in this process, with
+//! the oracle's perfect perception, on simulated time: the world, the camera's ground truth, the
+//! oracle, the extractor and the controller, each from its own library with the config's
+//! parameters. Minutes of chase in seconds, the same on every machine, so a controller or
+//! world change can be scored before a real-time run.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{bail, Context};
+use predator_controller::field::ScanView;
+use predator_controller::fsm::{Controller, Inputs, Prey};
+use predator_controller::ControllerParams;
+use predator_extractor::{Extractor, ExtractorParams};
+use predator_messages::{GroundTruth, Stamp, WorldState};
+use predator_oracle::{Oracle, OracleParams};
+use predator_sensor::{SensorParams, SimCamera, SimParams, SourceParams};
+use predator_world::{Scan, Twist, World, WorldParams};
+use serde::Serialize;
+
+use crate::config::{self, NodeKind, Overrides};
+use crate::progress::ProgressBar;
+
+/// The flags of `predator sim chase`.
+#[derive(Debug, clap::Args)]
+pub struct ChaseArgs {
+    /// A simulated launch config: a `world` node, a sensor with `source = "sim"`, an
+    /// `extractor` and a `controller` (an `oracle` node's parameters are used when it has one;
+    /// its perception is the oracle's either way).
+    pub config: PathBuf,
+    /// Simulated seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = 300.0)]
+    pub duration: f64,
+    /// Sets every `seed` parameter of the config, as `launch --seed` does.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Override a key of the config, as `launch --set` does
+    /// (e.g. `nodes.world.params.prey_speed_mps=2`). Repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = Overrides::parse_set)]
+    pub sets: Vec<(String, String)>,
+    /// Camera renders per simulated second for the ground truth (the oracle reads at most 200).
+    #[arg(long, value_name = "HZ", default_value_t = 200.0)]
+    pub render_hz: f64,
+    /// One JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Print the controller's state, what it knows of the prey, the true distance and the
+    /// command every 0.25 s of simulated time, on stderr.
+    #[arg(long)]
+    pub trace: bool,
+}
+
+/// What the offline chase reports.
+#[derive(Debug, Serialize)]
+pub struct ChaseOutcome {
+    /// Simulated seconds.
+    pub sim_time_s: f64,
+    /// Captures.
+    pub captures: u64,
+    /// Captures per 5 minutes of simulated time.
+    pub captures_per_5min: f64,
+    /// Time from each (re)spawn of the prey to its capture, in seconds.
+    pub time_to_capture_s: Vec<f64>,
+    /// Contact episodes, both robots.
+    pub collisions: u64,
+    /// Distance the predator drove, in metres.
+    pub distance_m: f64,
+    /// The prey's behaviour.
+    pub prey_behaviour: &'static str,
+    /// The prey's speed, in m/s.
+    pub prey_speed_mps: f64,
+    /// Share of the controller's decisions in each FSM state, by state name.
+    pub fsm_share: Vec<(&'static str, f64)>,
+    /// Share of simulated time the prey was within the capture distance of the predator.
+    pub share_within_capture_distance: f64,
+    /// Share of simulated time the prey was in the capture zone (distance and cone).
+    pub share_in_capture_zone: f64,
+    /// Median distance between the robots' centres, in metres.
+    pub median_distance_m: f64,
+}
+
+/// The parameters of the nodes the chase uses, read from a checked config.
+struct Setup {
+    world: WorldParams,
+    camera: SimParams,
+    oracle: OracleParams,
+    extractor: ExtractorParams,
+    controller: ControllerParams,
+}
+
+fn params_of<T: serde::de::DeserializeOwned>(
+    cfg: &config::LaunchConfig,
+    stage: &str,
+) -> anyhow::Result<Option<T>> {
+    let Some(node) = cfg
+        .nodes
+        .iter()
+        .find(|n| matches!(n.kind, NodeKind::Builtin(s) if s == stage))
+    else {
+        return Ok(None);
+    };
+    let params = serde_json::from_str(&node.params_json)
+        .with_context(|| format!("the params of node `{}`", node.name))?;
+    Ok(Some(params))
+}
+
+impl Setup {
+    fn of(args: &ChaseArgs) -> anyhow::Result<Self> {
+        let overrides = Overrides {
+            seed: args.seed,
+            sets: args.sets.clone(),
+        };
+        let cfg = config::load_with(&args.config, &overrides)?;
+        let need = |what: &str| {
+            anyhow::anyhow!(
+                "{} has no `{what}` node: `sim chase` runs a simulated config",
+                args.config.display()
+            )
+        };
+        let world: WorldParams = params_of(&cfg, "world")?.ok_or_else(|| need("world"))?;
+        let sensor: SensorParams = params_of(&cfg, "sensor")?.ok_or_else(|| need("sensor"))?;
+        let SourceParams::Sim(mut camera) = sensor.source else {
+            bail!(
+                "the sensor of {} is not `source = \"sim\"`",
+                args.config.display()
+            );
+        };
+        if !(args.render_hz.is_finite() && (1.0..=10_000.0).contains(&args.render_hz)) {
+            bail!("--render-hz {} is not in 1..=10000", args.render_hz);
+        }
+        camera.camera.render_hz = args.render_hz;
+        Ok(Self {
+            world,
+            camera,
+            oracle: params_of(&cfg, "oracle")?.unwrap_or_default(),
+            extractor: params_of(&cfg, "extractor")?.ok_or_else(|| need("extractor"))?,
+            controller: params_of(&cfg, "controller")?.ok_or_else(|| need("controller"))?,
+        })
+    }
+}
+
+/// Runs the chase of `args` to its end.
+pub fn chase(args: &ChaseArgs, progress: bool) -> anyhow::Result<ChaseOutcome> {
+    if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 86_400.0) {
+        bail!(
+            "--duration {} is not a number of seconds in (0, 86400]",
+            args.duration
+        );
+    }
+    let setup = Setup::of(args)?;
+    let end_us = (args.duration * 1e6).round() as i64;
+    let mut world = World::new(&setup.world)?;
+    let mut camera = SimCamera::new(&setup.camera)?;
+    let mut oracle = Oracle::new(&setup.oracle)?;
+    let mut extractor = Extractor::new(&setup.extractor)?;
+    let c = &setup.controller;
+    let mut controller = Controller::new(&c.fsm, &c.field, &c.safety)?;
+    let dt_s = setup.world.step_ms / 1000.0;
+    let tick_us = (c.tick_ms * 1000.0).round().max(1.0) as i64;
+
+    let mut state = Box::<WorldState>::default();
+    let mut events = Vec::new();
+    let mut scan: Option<(Scan, i64)> = None;
+    let mut yaw: Option<f64> = None;
+    let mut prey: Option<(Prey, i64)> = None;
+    let mut next_tick_us = 0i64;
+    let mut seq = 0u64;
+    let mut fsm_counts = [0u64; 256];
+    let mut bar = progress.then(|| ProgressBar::new("sim chase"));
+    let (mut steps, mut within, mut in_zone) = (0u64, 0u64, 0u64);
+    let mut distances = Vec::new();
+    while world.time_us() < end_us {
+        let out = world.step(dt_s)?;
+        let t_us = world.time_us();
+        let rel = world.predator().pose.to_body(world.prey().pose.position());
+        steps += 1;
+        within += u64::from(rel.norm() <= setup.world.capture_distance_m);
+        in_zone += u64::from(world.prey_in_capture_zone());
+        if steps % 100 == 0 {
+            distances.push(rel.norm());
+        }
+        if let Some(s) = out.scan {
+            scan = Some((s, t_us));
+        }
+        if let Some(o) = out.odom {
+            yaw = Some(o.pose.yaw_rad);
+        }
+        predator_world::stage::fill_world_state(&mut state, &world.snapshot(), world.scene());
+        state.sim_time_us = t_us;
+        events.clear();
+        let mut fresh = false;
+        if let Some(render) = camera.push_world(&state, &mut events)? {
+            seq += 1;
+            let truth = GroundTruth {
+                stamp: stamp(t_us, seq),
+                ..render.truth
+            };
+            if let Some(mut output) = oracle.push(&truth)? {
+                output.stamp = truth.stamp;
+                if let Some(p) = extractor.push(&output, ns(t_us))? {
+                    prey = Some((Prey::from_position(&p), t_us));
+                    fresh = true;
+                }
+            }
+        }
+        if !(fresh || t_us >= next_tick_us) {
+            continue;
+        }
+        next_tick_us = t_us + tick_us;
+        let age = |at: i64| Duration::from_micros((t_us - at).max(0) as u64);
+        let inputs = Inputs {
+            now: Duration::from_micros(t_us.max(0) as u64),
+            prey: prey.map(|(p, at)| (p, age(at))),
+            scan: scan.as_ref().map(|(s, at)| {
+                (
+                    ScanView {
+                        angle_min_rad: s.angle_min_rad,
+                        angle_increment_rad: s.angle_increment_rad,
+                        range_min_m: s.range_min_m,
+                        range_max_m: s.range_max_m,
+                        ranges_m: &s.ranges_m,
+                    },
+                    age(*at),
+                )
+            }),
+            odom_yaw_rad: yaw,
+        };
+        let cmd = controller.step(&inputs);
+        if args.trace && t_us % 250_000 < tick_us {
+            eprintln!(
+                "t {:.2} state {} prey {:?} true {:.2} cmd {:.2} {:.2} nearest {:.2}",
+                t_us as f64 / 1e6,
+                cmd.state,
+                prey.map(|(p, _)| (p.side, p.size, p.bearing_deg, p.distance_m)),
+                rel.norm(),
+                cmd.linear_mps,
+                cmd.angular_radps,
+                cmd.nearest_obstacle_m
+            );
+        }
+        fsm_counts[usize::from(cmd.state)] += 1;
+        world.set_predator_cmd(Twist::new(cmd.linear_mps, 0.0, cmd.angular_radps), t_us);
+        if let Some(bar) = &mut bar {
+            bar.set(
+                t_us as f64,
+                end_us as f64,
+                &format!("{} captures", world.stats().captures),
+            );
+        }
+    }
+    if let Some(mut bar) = bar {
+        bar.finish();
+    }
+    let stats = world.stats();
+    let decisions: u64 = fsm_counts.iter().sum();
+    Ok(ChaseOutcome {
+        sim_time_s: stats.sim_time_s,
+        captures: stats.captures,
+        captures_per_5min: stats.captures as f64 * 300.0 / stats.sim_time_s.max(1e-9),
+        time_to_capture_s: stats.time_to_capture_s.clone(),
+        collisions: stats.collisions.total,
+        distance_m: stats.distance_m,
+        prey_behaviour: stats.prey_behaviour.name(),
+        prey_speed_mps: stats.prey_speed_mps,
+        fsm_share: fsm_counts
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| **n > 0)
+            .map(|(s, n)| {
+                (
+                    predator_messages::FSM_NAMES
+                        .get(s)
+                        .copied()
+                        .unwrap_or("unknown"),
+                    *n as f64 / decisions.max(1) as f64,
+                )
+            })
+            .collect(),
+        share_within_capture_distance: within as f64 / steps.max(1) as f64,
+        share_in_capture_zone: in_zone as f64 / steps.max(1) as f64,
+        median_distance_m: {
+            distances.sort_by(f64::total_cmp);
+            distances
+                .get(distances.len() / 2)
+                .copied()
+                .unwrap_or(f64::NAN)
+        },
+    })
+}
+
+fn ns(t_us: i64) -> u64 {
+    t_us.max(0) as u64 * 1000
+}
+
+fn stamp(t_us: i64, seq: u64) -> Stamp {
+    Stamp {
+        origin_t_us: t_us,
+        origin_host_ns: ns(t_us),
+        seq,
+        ..Stamp::default()
+    }
+}
+
+/// `predator sim chase`.
+pub fn run(args: &ChaseArgs) -> anyhow::Result<()> {
+    use std::io::IsTerminal;
+    let o = chase(args, std::io::stderr().is_terminal())?;
+    if args.json {
+        println!("{}", serde_json::to_string(&o)?);
+        return Ok(());
+    }
+    let median = {
+        let mut t = o.time_to_capture_s.clone();
+        t.sort_by(f64::total_cmp);
+        t.get(t.len() / 2).copied()
+    };
+    println!(
+        "{} s of {} prey at {} m/s (oracle perception)",
+        o.sim_time_s, o.prey_behaviour, o.prey_speed_mps
+    );
+    println!(
+        "  captures      {} ({:.1} per 5 min), median time to capture {}",
+        o.captures,
+        o.captures_per_5min,
+        median.map_or("-".into(), |m| format!("{m:.1} s"))
+    );
+    println!("  collisions    {}", o.collisions);
+    println!(
+        "  distance      median {:.2} m; within capture distance {:.1}% of the time, in the zone {:.1}%",
+        o.median_distance_m,
+        o.share_within_capture_distance * 100.0,
+        o.share_in_capture_zone * 100.0
+    );
+    println!("  driven        {:.1} m", o.distance_m);
+    let share: Vec<String> = o
+        .fsm_share
+        .iter()
+        .map(|(s, f)| format!("{s} {:.0}%", f * 100.0))
+        .collect();
+    println!("  fsm           {}", share.join(", "));
+    Ok(())
+}
