@@ -91,6 +91,8 @@ impl Truth {
 
 /// Runs `predator frames`.
 pub fn run(opts: &FramesArgs) -> anyhow::Result<()> {
+    // The reader's warnings (a file cut short) go to stderr.
+    predator_runtime::logging::init("frames");
     let params = params(opts)?;
     let size = std::fs::metadata(&opts.recording)
         .map(|m| m.len())

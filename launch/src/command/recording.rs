@@ -1,7 +1,6 @@
 //! `predator recording`: look inside a recording, or make one from the synthetic scene.
 
 use std::io::{BufWriter, IsTerminal};
-use std::ops::ControlFlow;
 use std::path::Path;
 use std::time::Instant;
 
@@ -9,7 +8,8 @@ use anyhow::Context;
 use predator_messages::DvsEvent;
 use predator_sensor::aedat2::Aedat2Writer;
 use predator_sensor::labels::{write_labels, Label, Target};
-use predator_sensor::recording::Recording;
+use predator_sensor::recording::{Recording, Truncation};
+use predator_sensor::timeline::{summarize, JumpSummary};
 use predator_sensor::{SyntheticParams, SyntheticSource};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -66,9 +66,6 @@ impl RecordingCommand {
     }
 }
 
-/// Width of one bin of the event-rate profile, in µs of recording time.
-const RATE_BIN_US: i64 = 100_000;
-
 /// What `predator recording info` reports.
 #[derive(Debug, Serialize)]
 pub struct Info {
@@ -98,38 +95,33 @@ pub struct Info {
     pub imu_samples: u64,
     /// External-input (special) events.
     pub special_events: u64,
-    /// Invalid words, events, frames or packets skipped, in total.
+    /// Invalid words, events, frames or packets skipped, in total, and the partial record of a
+    /// file cut short.
     pub skipped: u64,
-    /// Event rate per 100 ms bin of recording time, in events per second.
+    /// Event rate per bin of `rate_bin_us` of recording time, in events per second (at most
+    /// 4096 bins: they widen as the recording's time span grows).
     pub rate_hz: Vec<f64>,
+    /// Width of a bin of `rate_hz`, µs: 100 ms, doubled as often as the span needed.
+    pub rate_bin_us: i64,
+    /// Where the recording's time jumps: forward by more than `threshold_us`, or back.
+    pub time_jumps: JumpSummary,
+    /// Where the file is cut short inside a record, if it is.
+    pub truncated: Option<Truncation>,
 }
 
-/// Reads the whole recording at `path` (streaming, constant memory).
+/// Reads the whole recording at `path` (streaming; memory bounded by its largest packet, time
+/// by its size, whatever time span it claims).
 pub fn info(path: &Path) -> anyhow::Result<Info> {
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     let mut reader = Recording::open(path)?;
     let progress = std::io::stderr().is_terminal() && size > 50_000_000;
     let mut last_progress = Instant::now();
-    let (mut first, mut last, mut on) = (None::<i64>, None::<i64>, 0u64);
-    let mut bins: Vec<u64> = Vec::new();
-    reader.for_each_packet(|packet, bytes_read| {
-        for e in &packet.events {
-            let t0 = *first.get_or_insert(e.t_us);
-            last = Some(e.t_us);
-            on += u64::from(e.is_on());
-            let bin = ((e.t_us - t0).max(0) / RATE_BIN_US) as usize;
-            if bin >= bins.len() {
-                // Bounded by the recording's duration, 10 bins a second.
-                bins.resize(bin + 1, 0);
-            }
-            bins[bin] += 1;
-        }
+    let summary = summarize(&mut reader, |bytes_read| {
         if progress && last_progress.elapsed().as_millis() > 200 {
             let pct = 100.0 * bytes_read as f64 / size.max(1) as f64;
             eprint!("\rreading: {pct:5.1}%");
             last_progress = Instant::now();
         }
-        ControlFlow::Continue(())
     })?;
     if progress {
         eprintln!("\rreading: 100.0%");
@@ -142,23 +134,40 @@ pub fn info(path: &Path) -> anyhow::Result<Info> {
         camera: reader.camera(),
         width,
         height,
-        duration_s: match (first, last) {
-            (Some(a), Some(b)) => (b - a) as f64 / 1e6,
+        duration_s: match (summary.first_t_us, summary.last_t_us) {
+            (Some(a), Some(b)) => b.saturating_sub(a) as f64 / 1e6,
             _ => 0.0,
         },
-        first_t_us: first,
-        last_t_us: last,
+        first_t_us: summary.first_t_us,
+        last_t_us: summary.last_t_us,
         events: s.events,
-        on_events: on,
+        on_events: summary.on_events,
         frames: s.frames,
         imu_samples: s.imu_samples,
         special_events: s.special_events,
         skipped: s.skipped,
-        rate_hz: bins
-            .iter()
-            .map(|n| *n as f64 * 1e6 / RATE_BIN_US as f64)
-            .collect(),
+        rate_hz: summary.rate.rates_hz(),
+        rate_bin_us: summary.rate.bin_us(),
+        time_jumps: summary.jumps,
+        truncated: summary.truncated,
     })
+}
+
+/// A duration in µs for people: `250 ms`, `3.2 s`, `41 h`.
+fn human_us(us: i64) -> String {
+    let a = us.unsigned_abs() as f64;
+    let sign = if us < 0 { "-" } else { "" };
+    if a < 1e3 {
+        format!("{sign}{a} µs")
+    } else if a < 1e6 {
+        format!("{sign}{:.0} ms", a / 1e3)
+    } else if a < 3600e6 {
+        format!("{sign}{:.1} s", a / 1e6)
+    } else if a < 1e6 * 3600e6 {
+        format!("{sign}{:.1} h", a / 3600e6)
+    } else {
+        format!("{sign}{:.2e} h", a / 3600e6)
+    }
 }
 
 /// A line of block characters showing `values` relative to their maximum.
@@ -188,6 +197,8 @@ pub fn sparkline(values: &[f64], width: usize) -> String {
 
 /// `predator recording info FILE [--json]`.
 pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
+    // The reader's warnings (a file cut short) go to stderr.
+    predator_runtime::logging::init("recording");
     let i = info(path)?;
     if json {
         println!("{}", serde_json::to_string(&i)?);
@@ -211,16 +222,42 @@ pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
         "  skipped     {} (invalid words, events, frames or packets)",
         i.skipped
     );
+    if let Some(t) = &i.truncated {
+        println!(
+            "  truncated   at byte {}: the partial record lacks {} bytes (read up to it)",
+            t.offset, t.missing_bytes
+        );
+    }
     println!(
-        "  event rate  peak {:.0} ev/s, mean {:.0} ev/s (per 100 ms):",
+        "  event rate  peak {:.0} ev/s, mean {:.0} ev/s (per {}):",
         peak,
         if i.duration_s > 0.0 {
             i.events as f64 / i.duration_s
         } else {
             0.0
-        }
+        },
+        human_us(i.rate_bin_us)
     );
     println!("  {}", sparkline(&i.rate_hz, 72));
+    let j = &i.time_jumps;
+    if j.forward + j.backward > 0 {
+        println!(
+            "  time jumps  {} forward (over {}), {} back; the first {}:",
+            j.forward,
+            human_us(j.threshold_us),
+            j.backward,
+            j.first.len()
+        );
+        for jump in &j.first {
+            println!(
+                "    at byte {:>10}: {} -> {} µs ({})",
+                jump.offset,
+                jump.from_t_us,
+                jump.to_t_us,
+                human_us(jump.delta_us)
+            );
+        }
+    }
     Ok(())
 }
 

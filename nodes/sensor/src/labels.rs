@@ -102,7 +102,7 @@ impl Default for LabelOptions {
 #[non_exhaustive]
 pub enum LabelError {
     /// Reading failed.
-    #[error("I/O error reading line {line} of the labels file: {source}")]
+    #[error("I/O error reading line {line} of the labels file")]
     Io {
         /// The line being read.
         line: usize,

@@ -6,7 +6,8 @@
 //! field of view (a function of its parameters and seed alone, never of the wall clock), and
 //! [`replay`] of recordings in AEDAT 2.0 ([`aedat2`], jAER, as PRED18 ships them, with
 //! TargetLabeler ground truth in [`labels`]), 3.1 ([`aedat3`]) and 4.0 ([`aedat4`]), opened by
-//! [`recording::Recording`]. A live camera comes through DV network streams ([`dvnet`], [`live`]).
+//! [`recording::Recording`]; [`timeline`] summarises a recording's time (event rate, jumps) in
+//! bounded memory. A live camera comes through DV network streams ([`dvnet`], [`live`]).
 //!
 //! A launch config chooses the source with a `source` key next to that source's own fields, each
 //! of which has a default; a misspelt field is an error, not silently ignored:
@@ -22,6 +23,7 @@
 pub mod aedat2;
 pub mod aedat3;
 pub mod aedat4;
+mod chain;
 pub mod dvnet;
 mod io;
 pub mod labels;
@@ -33,7 +35,9 @@ pub mod sim;
 pub mod synthetic;
 #[cfg(test)]
 mod test_support;
+pub mod timeline;
 
+pub use chain::ErrorChain;
 pub use live::{AddressError, DvTcpParams};
 pub use packet::{ImuSample, Packet, SpecialEvent};
 pub use replay::{Pacing, PathProblem, ReplayParams};

@@ -52,7 +52,7 @@ fn address(param: &str, value: &str) -> Result<SocketAddr, ParamError> {
 
 /// An address that is not `host:port` with a numeric IP.
 #[derive(Debug, thiserror::Error)]
-#[error("not an address like 127.0.0.1:7777 ({0})")]
+#[error("not an address like 127.0.0.1:7777")]
 pub struct AddressError(#[source] std::net::AddrParseError);
 
 impl DvTcpParams {

@@ -154,15 +154,26 @@ fn live_status(what: &str, status: Result<crate::dvnet::Status, crate::dvnet::Dv
             failures,
         }) => {
             if failures <= 1 {
-                tracing::warn!(stream = what, %error, ?retry_in, "DV stream unavailable; retrying");
+                tracing::warn!(
+                    stream = what,
+                    error = %crate::ErrorChain(&error),
+                    ?retry_in,
+                    "DV stream unavailable; retrying"
+                );
             } else {
-                tracing::debug!(stream = what, %error, ?retry_in, failures, "still unavailable");
+                tracing::debug!(
+                    stream = what,
+                    error = %crate::ErrorChain(&error),
+                    ?retry_in,
+                    failures,
+                    "still unavailable"
+                );
             }
             false
         }
         Err(error) => {
             // A malformed packet: skipped, the connection goes on.
-            tracing::warn!(stream = what, %error, "DV packet skipped");
+            tracing::warn!(stream = what, error = %crate::ErrorChain(&error), "DV packet skipped");
             false
         }
         Ok(_) => false,
@@ -376,6 +387,8 @@ struct Replay {
     next_frame: usize,
     /// Events before this recording time are skipped (`start_offset_s`).
     skip_before_us: Option<i64>,
+    /// Byte offset of `packet` in the file.
+    packet_offset: u64,
 }
 
 impl Replay {
@@ -387,20 +400,38 @@ impl Replay {
             next_event: 0,
             next_frame: 0,
             skip_before_us: None,
+            packet_offset: 0,
         })
     }
 
-    /// Makes sure some data waits to be published; false at the end of the recording.
-    fn fill(&mut self, p: &ReplayParams) -> Result<bool, RuntimeError> {
+    /// Makes sure some data waits to be published; false at the end of the recording (a file
+    /// cut short ends at the cut, with the reader's warning), or at a decode error: it is
+    /// logged with the file and the byte, and ends the replay as its end would, since
+    /// replaying again would only meet it again.
+    fn fill(&mut self, p: &ReplayParams) -> bool {
+        match self.try_fill(p) {
+            Ok(more) => more,
+            Err(error) => {
+                tracing::error!(
+                    path = %p.path.display(),
+                    offset = self.packet_offset,
+                    error = %crate::ErrorChain(&error),
+                    "the recording cannot be read past byte {}: the replay ends there",
+                    self.packet_offset
+                );
+                false
+            }
+        }
+    }
+
+    fn try_fill(&mut self, p: &ReplayParams) -> Result<bool, crate::recording::RecordingError> {
         while self.next_event >= self.packet.events.len()
             && self.next_frame >= self.packet.frames.len()
         {
             self.next_event = 0;
             self.next_frame = 0;
-            let more = self
-                .reader
-                .next_packet(&mut self.packet)
-                .map_err(RuntimeError::stage)?;
+            self.packet_offset = self.reader.counts().bytes_read;
+            let more = self.reader.next_packet(&mut self.packet)?;
             if !more {
                 return Ok(false);
             }
@@ -467,7 +498,7 @@ fn run_replay(
         max_events: p.max_events_per_batch,
         max_span_us: (p.max_batch_span_ms * 1000.0).round() as i64,
     };
-    let mut pacer = Pacer::new(p.speed);
+    let mut pacer = Pacer::with_max_gap(p.speed, p.max_gap_us());
     let pipeline = p.pacing == Pacing::Pipeline;
     // Credits wake the loop as soon as a stage has taken a batch.
     let credits = pipeline
@@ -520,7 +551,7 @@ fn run_replay(
             }
         }
         for _ in 0..MAX_BATCHES_PER_WAKE {
-            if !replay.fill(p)? {
+            if !replay.fill(p) {
                 if p.loop_playback {
                     tracing::info!("end of the recording: looping");
                     replay = Replay::open(p)?;
@@ -539,7 +570,21 @@ fn run_replay(
             let held = if pipeline {
                 !gate.allows(events_out.next_seq(), now)
             } else {
-                pacer.due(t, now) > now
+                let due = pacer.due(t, now);
+                if let Some(gap) = due.skipped {
+                    tracing::warn!(
+                        from_t_us = gap.from_t_us,
+                        to_t_us = gap.to_t_us,
+                        delta_us = gap.delta_us(),
+                        offset = replay.packet_offset,
+                        max_gap_s = p.max_gap_s,
+                        "the recording's time jumps by {:.3} s in the packet at byte {}: skipped, \
+                         not waited out",
+                        gap.delta_us() as f64 / 1e6,
+                        replay.packet_offset
+                    );
+                }
+                due.at > now
             };
             if held {
                 break;

@@ -6,34 +6,102 @@ use std::time::{Duration, Instant};
 
 use predator_messages::DvsEvent;
 
-/// Maps recording time to wall time at a speed factor (1 = real time).
+/// Maps recording time to wall time at a speed factor (1 = real time), skipping the gaps a
+/// recording's time makes.
+///
+/// A step forward of more than `max_gap_us` between consecutive timestamps (a camera paused, a
+/// corrupt or hostile timestamp hours ahead), and any step back, is not waited out: the pacer
+/// re-anchors, so the data after it is due when the data before it was, and [`Pacer::due`]
+/// reports the skip once. No due time is ever more than `max_gap_us / speed` after the one
+/// before it.
 #[derive(Debug, Clone)]
 pub struct Pacer {
     speed: f64,
+    max_gap_us: i64,
     anchor: Option<(i64, Instant)>,
+    /// The latest timestamp asked about, and when it was due.
+    last: Option<(i64, Instant)>,
 }
 
+/// A gap in recording time the pacer skipped instead of waiting it out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Skip {
+    /// The timestamp before the gap, µs.
+    pub from_t_us: i64,
+    /// The timestamp after it, µs (below `from_t_us` when time went backwards).
+    pub to_t_us: i64,
+}
+
+impl Skip {
+    /// `to_t_us - from_t_us` (saturating), µs.
+    pub fn delta_us(&self) -> i64 {
+        self.to_t_us.saturating_sub(self.from_t_us)
+    }
+}
+
+/// When data is due, and the gap skipped to get there, if one was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Due {
+    /// When the data is due on the wall clock.
+    pub at: Instant,
+    /// The gap before the data, skipped (reported once: asking again about the same time
+    /// reports none).
+    pub skipped: Option<Skip>,
+}
+
+/// Default of the longest gap a [`Pacer`] waits out: 2 s of recording time, in µs.
+pub const DEFAULT_MAX_GAP_US: i64 = 2_000_000;
+
 impl Pacer {
-    /// A pacer at `speed` (> 0, finite) times real time.
+    /// A pacer at `speed` (> 0, finite) times real time that skips gaps longer than
+    /// [`DEFAULT_MAX_GAP_US`].
     pub fn new(speed: f64) -> Self {
+        Self::with_max_gap(speed, DEFAULT_MAX_GAP_US)
+    }
+
+    /// A pacer at `speed` (> 0, finite) times real time that skips gaps longer than
+    /// `max_gap_us` µs of recording time.
+    pub fn with_max_gap(speed: f64, max_gap_us: i64) -> Self {
         debug_assert!(speed.is_finite() && speed > 0.0);
         Self {
             speed,
+            max_gap_us: max_gap_us.max(0),
             anchor: None,
+            last: None,
         }
     }
 
-    /// When data stamped `t_us` is due. The first call anchors recording time `t_us` at `now`.
-    pub fn due(&mut self, t_us: i64, now: Instant) -> Instant {
+    /// When data stamped `t_us` is due. The first call anchors recording time `t_us` at `now`;
+    /// a gap longer than the limit since the previous call's time (or a step back) re-anchors
+    /// `t_us` at the previous data's due time, and is reported in [`Due::skipped`].
+    pub fn due(&mut self, t_us: i64, now: Instant) -> Due {
+        let mut skipped = None;
+        if let Some((last_us, last_due)) = self.last {
+            let step = t_us.saturating_sub(last_us);
+            if step < 0 || step > self.max_gap_us {
+                skipped = Some(Skip {
+                    from_t_us: last_us,
+                    to_t_us: t_us,
+                });
+                self.anchor = Some((t_us, last_due));
+            }
+        }
         let (t0, wall0) = *self.anchor.get_or_insert((t_us, now));
-        let ahead_us = (t_us - t0).max(0) as f64 / self.speed;
-        wall0 + Duration::from_secs_f64(ahead_us / 1e6)
+        // Not negative: a step back re-anchors. Bounded: each step is at most the gap limit.
+        let ahead_s = t_us.saturating_sub(t0).max(0) as f64 / self.speed / 1e6;
+        let at = Duration::try_from_secs_f64(ahead_s)
+            .ok()
+            .and_then(|d| wall0.checked_add(d))
+            .unwrap_or(wall0);
+        self.last = Some((t_us, at));
+        Due { at, skipped }
     }
 
-    /// Forgets the anchor: the next call to [`Self::due`] starts a new timeline (a loop, or time
-    /// going backwards in the recording).
+    /// Forgets the anchor: the next call to [`Self::due`] starts a new timeline at its `now` (a
+    /// loop of the recording).
     pub fn reanchor(&mut self) {
         self.anchor = None;
+        self.last = None;
     }
 }
 
@@ -130,15 +198,73 @@ mod tests {
         let now = Instant::now();
         let mut p = Pacer::new(2.0);
         assert_eq!(
-            p.due(1_000_000, now),
+            p.due(1_000_000, now).at,
             now,
             "the first data anchors the timeline"
         );
-        assert_eq!(p.due(3_000_000, now), now + Duration::from_secs(1));
-        assert_eq!(p.due(500_000, now), now, "earlier data is due at once");
+        let second = now + Duration::from_secs(1);
+        assert_eq!(
+            p.due(3_000_000, now),
+            Due {
+                at: second,
+                skipped: None
+            }
+        );
         p.reanchor();
         let later = now + Duration::from_secs(5);
-        assert_eq!(p.due(0, later), later);
+        assert_eq!(p.due(0, later).at, later);
+    }
+
+    #[test]
+    fn a_gap_longer_than_the_limit_or_a_step_back_is_skipped_once_not_slept() {
+        let now = Instant::now();
+        let s = Duration::from_secs;
+        let mut p = Pacer::with_max_gap(1.0, 2_000_000);
+        assert_eq!(p.due(0, now).at, now);
+        // 2 s is within the limit: waited.
+        assert_eq!(
+            p.due(2_000_000, now),
+            Due {
+                at: now + s(2),
+                skipped: None
+            }
+        );
+        // Hours ahead (an AEDAT 3.1 overflow jump): due when the data before it was.
+        let far = 2_000_000 + (1 << 40);
+        let gap = Skip {
+            from_t_us: 2_000_000,
+            to_t_us: far,
+        };
+        assert_eq!(
+            p.due(far, now),
+            Due {
+                at: now + s(2),
+                skipped: Some(gap)
+            }
+        );
+        assert_eq!(gap.delta_us(), 1 << 40);
+        assert_eq!(
+            p.due(far, now + s(1)),
+            Due {
+                at: now + s(2),
+                skipped: None
+            },
+            "asked again (the data is held), the gap is not reported twice"
+        );
+        assert_eq!(p.due(far + 1_000_000, now).at, now + s(3), "paced after it");
+        // Back in time: re-anchored at the previous due time, not due at once for ever after.
+        let back = p.due(0, now);
+        assert_eq!(back.at, now + s(3));
+        assert_eq!(back.skipped.map(|k| k.delta_us()), Some(-far - 1_000_000));
+        assert_eq!(p.due(1_000_000, now).at, now + s(4));
+        // The extremes of i64 neither panic nor go past the limit.
+        let mut p = Pacer::with_max_gap(0.001, 2_000_000);
+        let mut previous = p.due(i64::MIN, now).at;
+        for t in [i64::MIN + 2_000_000, i64::MAX, 0, i64::MAX - 1, i64::MAX] {
+            let at = p.due(t, now).at;
+            assert!(at <= previous + s(2000), "{t}");
+            previous = at;
+        }
     }
 
     #[test]

@@ -15,12 +15,14 @@ use crate::packet::Packet;
 /// Events per packet asked of the AEDAT 2.0 reader (the other formats have packets of their own).
 const PACKET_EVENTS: usize = 8192;
 
-/// A recording that cannot be read.
+/// A recording that cannot be read. Its message names the file; the cause (the decoder's
+/// error, with the byte offset) is its [`source`](std::error::Error::source), printed after it
+/// by `{:#}` (anyhow) or [`ErrorChain`](crate::ErrorChain).
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RecordingError {
     /// The file cannot be opened or read.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -37,7 +39,7 @@ pub enum RecordingError {
         start: String,
     },
     /// AEDAT 2.0 decoding failed.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Aedat2 {
         /// The file.
         path: PathBuf,
@@ -46,7 +48,7 @@ pub enum RecordingError {
         source: Aedat2Error,
     },
     /// AEDAT 3.1 decoding failed.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Aedat3 {
         /// The file.
         path: PathBuf,
@@ -55,7 +57,7 @@ pub enum RecordingError {
         source: Aedat3Error,
     },
     /// AEDAT 4.0 decoding failed.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Aedat4 {
         /// The file.
         path: PathBuf,
@@ -86,14 +88,71 @@ pub struct RecordingCounts {
     pub imu_samples: u64,
     /// Special events (external input, triggers).
     pub special_events: u64,
-    /// Invalid words, events, frames or packets skipped (counted, not fatal).
+    /// Invalid words, events, frames or packets skipped (counted, not fatal), and the partial
+    /// record of a file cut short.
     pub skipped: u64,
 }
 
+/// Where a recording was cut short: inside a record (AEDAT 2.0) or a packet (3.1, 4.0), or
+/// before the data table its header announces (4.0). Everything before `offset` was read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct Truncation {
+    /// Byte offset of the incomplete record or packet (the end of the whole ones).
+    pub offset: u64,
+    /// Bytes the record or packet lacks (for a 4.0 file cut between packets: the bytes up to
+    /// where its header says the data table starts).
+    pub missing_bytes: u64,
+}
+
+impl Truncation {
+    /// The truncation a reader's error reports, if it is one: the file ends inside a record or
+    /// packet (a file cut inside its header is no recording at all, and stays an error).
+    fn of(error: &RecordingError) -> Option<Self> {
+        let (offset, needed, available) = match error {
+            RecordingError::Aedat2 {
+                source: Aedat2Error::TruncatedBody { offset, len },
+                ..
+            } => (*offset, 8, *len as u64),
+            RecordingError::Aedat3 {
+                source:
+                    Aedat3Error::Truncated {
+                        offset,
+                        packet: Some(_),
+                        needed,
+                        available,
+                        ..
+                    },
+                ..
+            }
+            | RecordingError::Aedat4 {
+                source:
+                    Aedat4Error::Truncated {
+                        offset,
+                        packet: Some(_),
+                        needed,
+                        available,
+                        ..
+                    },
+                ..
+            } => (*offset, *needed, *available),
+            _ => return None,
+        };
+        Some(Self {
+            offset,
+            missing_bytes: needed.saturating_sub(available),
+        })
+    }
+}
+
 /// An open recording.
+///
+/// A recording cut short (a camera unplugged, a disk full, a recorder killed) reads up to the
+/// cut, as jAER reads it: every whole record or packet, then the end, with one warning about
+/// the partial one ([`Self::truncated`], counted in [`RecordingCounts::skipped`]).
 pub struct Recording {
     path: PathBuf,
     reader: Reader,
+    truncated: Option<Truncation>,
 }
 
 impl Recording {
@@ -132,7 +191,34 @@ impl Recording {
         Ok(Self {
             path: path.to_path_buf(),
             reader,
+            truncated: None,
         })
+    }
+
+    /// Where the file was cut short, once the reading has got there.
+    pub fn truncated(&self) -> Option<Truncation> {
+        self.truncated
+    }
+
+    /// An error of the reader as this recording reports it: a truncation is the end (warned
+    /// about once, and recorded), anything else is the error.
+    fn end_or_error(&mut self, error: RecordingError) -> Result<(), RecordingError> {
+        let Some(cut) = Truncation::of(&error) else {
+            return Err(error);
+        };
+        if self.truncated.is_none() {
+            tracing::warn!(
+                path = %self.path.display(),
+                offset = cut.offset,
+                missing_bytes = cut.missing_bytes,
+                "the recording is cut short: read up to the partial record at byte {}, which \
+                 lacks {} bytes",
+                cut.offset,
+                cut.missing_bytes
+            );
+        }
+        self.truncated = Some(cut);
+        Ok(())
     }
 
     /// The file.
@@ -179,8 +265,16 @@ impl Recording {
         }
     }
 
-    /// Decodes the next packet into `out` (cleared first); false at the end.
+    /// Decodes the next packet into `out` (cleared first); false at the end, which is also
+    /// where a file cut short ends ([`Self::truncated`]).
     pub fn next_packet(&mut self, out: &mut Packet) -> Result<bool, RecordingError> {
+        match self.next_packet_strict(out) {
+            Ok(more) => Ok(more),
+            Err(error) => self.end_or_error(error).map(|()| false),
+        }
+    }
+
+    fn next_packet_strict(&mut self, out: &mut Packet) -> Result<bool, RecordingError> {
         let path = || self.path.clone();
         match &mut self.reader {
             Reader::V2(r) => {
@@ -202,7 +296,8 @@ impl Recording {
     }
 
     /// Decodes the rest of the recording, handing `f` each packet in file order with the bytes
-    /// read up to its end, until `f` breaks or the recording ends (`Ok`), or the first error.
+    /// read up to its end, until `f` breaks or the recording ends (`Ok`; a file cut short ends
+    /// at the cut, [`Self::truncated`]), or the first error.
     ///
     /// AEDAT 4.0 packets are decoded on every core while the order is kept
     /// ([`Aedat4Reader::for_each_parallel`]); the other formats, on the calling thread. The
@@ -212,15 +307,16 @@ impl Recording {
         F: FnMut(&Packet, u64) -> ControlFlow<()>,
     {
         if let Reader::V4(r) = &mut self.reader {
-            let path = &self.path;
-            return r
-                .for_each_parallel(ParallelOptions::default(), |info, packet| {
-                    f(packet, info.offset + 8 + u64::from(info.size))
-                })
-                .map_err(|source| RecordingError::Aedat4 {
-                    path: path.clone(),
-                    source,
-                });
+            let result = r.for_each_parallel(ParallelOptions::default(), |info, packet| {
+                f(packet, info.offset + 8 + u64::from(info.size))
+            });
+            return match result {
+                Ok(()) => Ok(()),
+                Err(source) => {
+                    let path = self.path.clone();
+                    self.end_or_error(RecordingError::Aedat4 { path, source })
+                }
+            };
         }
         let mut packet = Packet::default();
         while self.next_packet(&mut packet)? {
@@ -231,8 +327,14 @@ impl Recording {
         Ok(())
     }
 
-    /// What was read so far.
+    /// What was read so far; a partial record at a cut counts as one skipped.
     pub fn counts(&self) -> RecordingCounts {
+        let mut counts = self.reader_counts();
+        counts.skipped += u64::from(self.truncated.is_some());
+        counts
+    }
+
+    fn reader_counts(&self) -> RecordingCounts {
         match &self.reader {
             Reader::V2(r) => {
                 let s = r.stats();

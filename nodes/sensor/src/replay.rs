@@ -19,6 +19,11 @@ pub struct ReplayParams {
     pub pacing: Pacing,
     /// Playback speed with [`Pacing::Recording`]: 1 = real time, 2 = twice as fast. Default 1.0.
     pub speed: f64,
+    /// With [`Pacing::Recording`]: the longest gap between consecutive timestamps waited out,
+    /// in seconds of recording time, `0.001..=86400`; a longer gap (a paused camera, a corrupt
+    /// timestamp hours ahead) and any step back in time is logged once and skipped, never
+    /// slept. Default 2.0.
+    pub max_gap_s: f64,
     /// With [`Pacing::Pipeline`]: batches that may be published past the slowest stage reading
     /// them, `1..=16` (below a reader's 32-batch buffer, so none is lost). Default 4.
     pub max_in_flight_batches: u64,
@@ -48,6 +53,7 @@ impl Default for ReplayParams {
             path: PathBuf::new(),
             pacing: Pacing::Recording,
             speed: 1.0,
+            max_gap_s: 2.0,
             max_in_flight_batches: 4,
             start_offset_s: 0.0,
             loop_playback: false,
@@ -86,9 +92,15 @@ pub enum PathProblem {
 }
 
 impl ReplayParams {
+    /// [`Self::max_gap_s`] in µs.
+    pub fn max_gap_us(&self) -> i64 {
+        (self.max_gap_s * 1e6).round() as i64
+    }
+
     /// Checks the numbers.
     pub fn validate(&self) -> Result<(), ParamError> {
         check_range("speed", self.speed, 0.001, 1000.0)?;
+        check_range("max_gap_s", self.max_gap_s, 0.001, 86_400.0)?;
         check_range(
             "max_in_flight_batches",
             self.max_in_flight_batches as f64,
@@ -160,8 +172,10 @@ mod tests {
         assert!(e.to_string().ends_with("nope.aedat: no such file"), "{e}");
         p.path = "r.aedat".into();
         type Set = fn(&mut ReplayParams);
-        let table: [(Set, &str); 3] = [
+        let table: [(Set, &str); 5] = [
             (|p| p.speed = 0.0, "speed"),
+            (|p| p.max_gap_s = 0.0, "max_gap_s"),
+            (|p| p.max_gap_s = f64::NAN, "max_gap_s"),
             (|p| p.max_in_flight_batches = 0, "max_in_flight_batches"),
             (|p| p.max_in_flight_batches = 17, "max_in_flight_batches"),
         ];

@@ -6,7 +6,7 @@
 #[non_exhaustive]
 pub enum Aedat2Error {
     /// Reading failed.
-    #[error("I/O error at byte {offset} of the AEDAT file: {source}")]
+    #[error("I/O error at byte {offset} of the AEDAT file")]
     Io {
         /// Offset of the first byte not yet read.
         offset: u64,
@@ -101,7 +101,7 @@ impl Aedat2Error {
 #[non_exhaustive]
 pub enum Aedat2WriteError {
     /// Writing failed.
-    #[error("I/O error writing the AEDAT file: {0}")]
+    #[error("I/O error writing the AEDAT file")]
     Io(#[from] std::io::Error),
     /// A DVS event outside the sensor.
     #[error("DVS event at ({x}, {y}) outside the {width}x{height} sensor")]

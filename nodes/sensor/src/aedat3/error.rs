@@ -7,7 +7,7 @@
 #[non_exhaustive]
 pub enum Aedat3Error {
     /// Reading failed.
-    #[error("I/O error at byte {offset} of the AEDAT 3.1 file: {source}")]
+    #[error("I/O error at byte {offset} of the AEDAT 3.1 file")]
     Io {
         /// Offset of the first byte not yet read.
         offset: u64,

@@ -9,7 +9,7 @@ use super::header::Compression;
 #[non_exhaustive]
 pub enum Aedat4Error {
     /// Reading failed.
-    #[error("I/O error at byte {offset} of the AEDAT 4.0 file: {source}")]
+    #[error("I/O error at byte {offset} of the AEDAT 4.0 file")]
     Io {
         /// Offset of the first byte not yet read.
         offset: u64,

@@ -13,7 +13,7 @@ use crate::aedat4::Aedat4Error;
 #[non_exhaustive]
 pub enum DvNetError {
     /// The TCP connection could not be made (refused, unreachable, timed out).
-    #[error("cannot connect to the DV stream at {addr}: {source}")]
+    #[error("cannot connect to the DV stream at {addr}")]
     Connect {
         /// The server.
         addr: SocketAddr,
@@ -25,7 +25,7 @@ pub enum DvNetError {
     #[error(
         "lost the DV stream at {addr} after {bytes_received} bytes and {packets} packets{}{}",
         .inside.map(|what| format!(", inside {what}")).unwrap_or_default(),
-        .source.as_ref().map(|e| format!(": {e}")).unwrap_or_default()
+        if .source.is_some() { "" } else { " (closed by the server)" }
     )]
     ConnectionLost {
         /// The server.
@@ -65,7 +65,7 @@ pub enum DvNetError {
     },
     /// The IOHeader is not one (not a FlatBuffer `IOHE`, malformed XML, unknown compression,
     /// an event stream without its size, larger than the limit).
-    #[error("bad IOHeader from the DV stream at {addr}: {source}")]
+    #[error("bad IOHeader from the DV stream at {addr}")]
     BadHeader {
         /// The server.
         addr: SocketAddr,
@@ -74,7 +74,7 @@ pub enum DvNetError {
         source: Aedat4Error,
     },
     /// A packet whose content did not decode; the connection goes on with the next packet.
-    #[error("bad packet {packet} from the DV stream at {addr}: {source}")]
+    #[error("bad packet {packet} from the DV stream at {addr}")]
     BadPacket {
         /// The server.
         addr: SocketAddr,
