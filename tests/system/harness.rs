@@ -60,13 +60,23 @@ pub struct Launch {
 
 impl Launch {
     pub fn start(config: &Path, name: &str, extra: &[&str]) -> Self {
+        Self::start_logging(config, name, extra, Stdio::inherit())
+    }
+
+    /// [`Self::start`] with the launcher's (and so every node's) log written to `log`.
+    pub fn start_logged(config: &Path, name: &str, log: &Path) -> Self {
+        let file = std::fs::File::create(log).expect("create the log file");
+        Self::start_logging(config, name, &[], Stdio::from(file))
+    }
+
+    fn start_logging(config: &Path, name: &str, extra: &[&str], stderr: Stdio) -> Self {
         let child = predator()
             .arg("launch")
             .arg(config)
             .args(["--name", name])
             .args(extra)
             .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
+            .stderr(stderr)
             .spawn()
             .expect("start predator launch");
         Self {

@@ -12,4 +12,5 @@ mod control;
 mod isolation;
 mod pipeline;
 mod recordings;
+mod recordings_cut;
 mod supervision;

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use crate::harness::*;
 
-fn synth(s: &Scratch, seconds: &str) -> std::path::PathBuf {
+pub(crate) fn synth(s: &Scratch, seconds: &str) -> std::path::PathBuf {
     synth_with(s, seconds, "0")
 }
 
@@ -23,7 +23,7 @@ fn synth_with(s: &Scratch, seconds: &str, aps_hz: &str) -> std::path::PathBuf {
     path
 }
 
-fn replay_config(path: &std::path::Path) -> String {
+pub(crate) fn replay_config(path: &std::path::Path) -> String {
     format!(
         r#"
 name = "unused"
@@ -124,40 +124,6 @@ fn a_replay_ends_its_stream_and_the_sensor_exits_cleanly() {
         "0.5 s in 20 ms batches: {sensor}"
     );
     assert_eq!(node(&st, "accumulator").unwrap()["state"], "running");
-}
-
-#[test]
-fn a_corrupt_recording_is_refused_with_its_place_and_the_others_keep_running() {
-    let s = Scratch::new("bad");
-    let path = synth(&s, "0.5");
-    // Cut the body in the middle of an 8-byte record.
-    let bytes = std::fs::read(&path).unwrap();
-    std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
-    let out = run(&["recording", "info", path.to_str().unwrap()]);
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("scene.aedat") && err.contains(&(bytes.len() - 8).to_string()),
-        "{err}"
-    );
-
-    let cfg = s.write("replay.toml", &replay_config(&path));
-    let mut l = Launch::start(&cfg, &s.name, &[]);
-    let st = wait_for("the sensor to be given up", || {
-        status(&s.name).filter(|st| node(st, "sensor").unwrap()["state"] == "failed")
-    });
-    assert_eq!(node(&st, "accumulator").unwrap()["state"], "running");
-
-    // A missing recording is a config error: file, line and key.
-    let missing = s.write("missing.toml", &replay_config(&s.dir.join("nope.aedat")));
-    let out = run(&["check", missing.to_str().unwrap()]);
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("missing.toml:") && err.contains("nodes.sensor.params.path"),
-        "{err}"
-    );
-    drop(l.wait_running(&["accumulator"]));
 }
 
 #[test]

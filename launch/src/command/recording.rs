@@ -1,6 +1,6 @@
 //! `predator recording`: look inside a recording, or make one from the synthetic scene.
 
-use std::io::{BufWriter, IsTerminal};
+use std::io::{BufWriter, IsTerminal, Write};
 use std::path::Path;
 use std::time::Instant;
 
@@ -200,62 +200,95 @@ pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
     // The reader's warnings (a file cut short) go to stderr.
     predator_runtime::logging::init("recording");
     let i = info(path)?;
-    if json {
-        println!("{}", serde_json::to_string(&i)?);
-        return Ok(());
+    let text = if json {
+        format!("{}\n", serde_json::to_string(&i)?)
+    } else {
+        text(&i)
+    };
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        // stdout closed (`| head`): done.
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        result => result.context("cannot write to stdout"),
     }
+}
+
+/// Events per second for people: whole numbers, or 3 decimals below 10.
+fn rate(hz: f64) -> String {
+    if hz >= 10.0 {
+        format!("{hz:.0}")
+    } else {
+        format!("{hz:.3}")
+    }
+}
+
+/// What `recording info` prints without `--json`.
+fn text(i: &Info) -> String {
+    let mut out = String::new();
+    // Writing to a String cannot fail.
+    let _ = write_text(&mut out, i);
+    out
+}
+
+fn write_text(out: &mut String, i: &Info) -> std::fmt::Result {
+    use std::fmt::Write;
     let peak = i.rate_hz.iter().copied().fold(0.0, f64::max);
-    println!("{}", i.path);
-    println!("  format      {}", i.format);
-    println!("  camera      {} ({}x{})", i.camera, i.width, i.height);
-    println!("  duration    {:.3} s", i.duration_s);
-    println!(
+    writeln!(out, "{}", i.path)?;
+    writeln!(out, "  format      {}", i.format)?;
+    writeln!(out, "  camera      {} ({}x{})", i.camera, i.width, i.height)?;
+    writeln!(out, "  duration    {:.3} s", i.duration_s)?;
+    writeln!(
+        out,
         "  events      {} ({} ON, {} OFF)",
         i.events,
         i.on_events,
         i.events - i.on_events
-    );
-    println!("  APS frames  {}", i.frames);
-    println!("  IMU samples {}", i.imu_samples);
-    println!("  special     {}", i.special_events);
-    println!(
+    )?;
+    writeln!(out, "  APS frames  {}", i.frames)?;
+    writeln!(out, "  IMU samples {}", i.imu_samples)?;
+    writeln!(out, "  special     {}", i.special_events)?;
+    writeln!(
+        out,
         "  skipped     {} (invalid words, events, frames or packets)",
         i.skipped
-    );
+    )?;
     if let Some(t) = &i.truncated {
-        println!(
-            "  truncated   at byte {}: the partial record lacks {} bytes (read up to it)",
+        writeln!(
+            out,
+            "  truncated   at byte {}: the record or packet there lacks {} bytes (read up to it)",
             t.offset, t.missing_bytes
-        );
+        )?;
     }
-    println!(
-        "  event rate  peak {:.0} ev/s, mean {:.0} ev/s (per {}):",
-        peak,
-        if i.duration_s > 0.0 {
+    writeln!(
+        out,
+        "  event rate  peak {} ev/s, mean {} ev/s (per {}):",
+        rate(peak),
+        rate(if i.duration_s > 0.0 {
             i.events as f64 / i.duration_s
         } else {
             0.0
-        },
+        }),
         human_us(i.rate_bin_us)
-    );
-    println!("  {}", sparkline(&i.rate_hz, 72));
+    )?;
+    writeln!(out, "  {}", sparkline(&i.rate_hz, 72))?;
     let j = &i.time_jumps;
     if j.forward + j.backward > 0 {
-        println!(
+        writeln!(
+            out,
             "  time jumps  {} forward (over {}), {} back; the first {}:",
             j.forward,
             human_us(j.threshold_us),
             j.backward,
             j.first.len()
-        );
+        )?;
         for jump in &j.first {
-            println!(
+            writeln!(
+                out,
                 "    at byte {:>10}: {} -> {} µs ({})",
                 jump.offset,
                 jump.from_t_us,
                 jump.to_t_us,
                 human_us(jump.delta_us)
-            );
+            )?;
         }
     }
     Ok(())

@@ -35,6 +35,8 @@ pub mod sim;
 pub mod synthetic;
 #[cfg(test)]
 mod test_support;
+#[cfg(test)]
+mod tests_recordings;
 pub mod timeline;
 
 pub use chain::ErrorChain;

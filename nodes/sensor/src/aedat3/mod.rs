@@ -72,7 +72,7 @@ mod header;
 mod reader;
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 #[cfg(test)]
 mod tests_fuzz;
 

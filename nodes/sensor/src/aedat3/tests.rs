@@ -7,14 +7,14 @@ use super::*;
 use crate::packet::{ImuSample, Packet, SpecialEvent};
 
 /// The header lines cAER writes for a DAVIS240C, without the magic and end lines.
-pub(super) const DAVIS240: &[&str] = &[
+pub(crate) const DAVIS240: &[&str] = &[
     "#Format: RAW",
     "#Source 1: DAVIS240C",
     "#Start-Time: 2017-03-13 15:43:12 (TZ+0100)",
 ];
 
 /// A header of the magic line, `lines` and the end line.
-pub(super) fn header(lines: &[&str]) -> Vec<u8> {
+pub(crate) fn header(lines: &[&str]) -> Vec<u8> {
     let mut out = b"#!AER-DAT3.1\r\n".to_vec();
     for line in lines {
         out.extend_from_slice(line.as_bytes());
@@ -25,7 +25,7 @@ pub(super) fn header(lines: &[&str]) -> Vec<u8> {
 }
 
 /// A packet of `events` (each `size` bytes) of `event_type` with `overflow`.
-fn packet(event_type: i16, size: usize, overflow: i32, events: &[Vec<u8>]) -> Vec<u8> {
+pub(crate) fn packet(event_type: i16, size: usize, overflow: i32, events: &[Vec<u8>]) -> Vec<u8> {
     let n = events.len() as i32;
     let mut out = Vec::new();
     out.extend_from_slice(&event_type.to_le_bytes());
@@ -44,7 +44,7 @@ fn words(words: &[u32]) -> Vec<u8> {
     words.iter().flat_map(|w| w.to_le_bytes()).collect()
 }
 
-fn polarity(t: i32, x: u32, y: u32, on: bool, valid: bool) -> Vec<u8> {
+pub(crate) fn polarity(t: i32, x: u32, y: u32, on: bool, valid: bool) -> Vec<u8> {
     words(&[
         x << 17 | y << 2 | u32::from(on) << 1 | u32::from(valid),
         t as u32,

@@ -153,7 +153,7 @@ pub(super) const STREAMS: &[StreamSpec] = &[
 ];
 
 /// A file of `packets` (stream id, uncompressed content); `finished` writes a data table.
-pub(super) fn file(
+pub(crate) fn file(
     compression: Compression,
     packets: &[(i32, Vec<u8>)],
     finished: bool,
