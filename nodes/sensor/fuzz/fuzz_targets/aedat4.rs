@@ -1,6 +1,13 @@
 //! Arbitrary bytes into the AEDAT 4.0 reader, sequential and parallel: it must refuse or
-//! decode, never panic, never allocate without bound, and both modes must agree.
+//! decode, never panic, never allocate without bound, and both modes must agree; the rate
+//! summary, jump detection and replay pacing of what it decodes stay bounded ([`timeline`]).
+//!
+//! Run with a memory limit, so that a blow-up counts as a crash:
+//! `ASAN_OPTIONS=detect_leaks=0 RUSTC_BOOTSTRAP=1 cargo fuzz run aedat4 -- -rss_limit_mb=512`.
 #![no_main]
+
+#[path = "timeline.rs"]
+mod timeline;
 
 use libfuzzer_sys::fuzz_target;
 use predator_sensor::Packet;
@@ -16,10 +23,15 @@ fuzz_target!(|data: &[u8]| {
     };
     let mut packet = Packet::default();
     let mut sequential = 0;
+    let mut timeline = timeline::Timeline::new();
     // A packet error ends the file or skips the packet; either way the reader moves on.
     let first_error = loop {
         match reader.next_packet(&mut packet) {
-            Ok(true) => sequential += packet.events.len(),
+            Ok(true) => {
+                sequential += packet.events.len();
+                let offset = reader.last_packet().map_or(0, |p| p.offset);
+                timeline.push(&packet, offset);
+            }
             Ok(false) => break None,
             Err(error) => break Some(error.to_string()),
         }
