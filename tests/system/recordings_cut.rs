@@ -140,7 +140,7 @@ fn a_recording_corrupt_in_the_middle_is_refused_once_with_its_place_and_its_repl
 }
 
 #[test]
-fn recording_info_on_a_file_whose_time_jumps_far_ahead_is_bounded_and_says_where() {
+fn a_file_whose_time_jumps_far_ahead_is_summarised_in_bounds_and_replayed_without_waiting() {
     let s = Scratch::new("jump");
     let mut bytes = AEDAT3_HEADER.to_vec();
     bytes.extend(aedat3_packet(0, &[10, 20]));
@@ -167,4 +167,13 @@ fn recording_info_on_a_file_whose_time_jumps_far_ahead_is_bounded_and_says_where
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(text.contains("time jumps  1 forward"), "{text}");
     assert!(text.contains(&format!("at byte {second:>10}")), "{text}");
+
+    // The replay skips the gap (2^62 µs) instead of sleeping through it, and says so once.
+    let (sensor, log) = replay_to_its_end(&s, &probed_replay_config(&path));
+    assert_eq!(sensor["restarts"], 0, "{sensor}");
+    assert_eq!(log.matches("skipped, not waited out").count(), 1, "{log}");
+    assert!(
+        log.contains(&format!("in the packet at byte {second}")),
+        "{log}"
+    );
 }

@@ -179,7 +179,7 @@ fn a_huge_timestamp_jump_gives_a_bounded_rate_profile_and_is_reported_at_its_pac
 fn random_aedat2(len: usize) -> Vec<u8> {
     let mut bytes =
         b"#!AER-DAT2.0\r\n# AEChip: eu.seebetter.ini.chips.davis.DAVIS240C\r\n".to_vec();
-    let mut rng = Rng(0x5EED_0F_2A_D7);
+    let mut rng = Rng(0x5EED_0F2A_D7E5_1234);
     bytes.extend((0..len).map(|_| rng.next() as u8));
     bytes
 }
