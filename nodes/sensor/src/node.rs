@@ -377,6 +377,17 @@ fn run_synthetic(
     Ok(())
 }
 
+/// What [`Replay::fill`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fill {
+    /// Data waits to be published.
+    Data,
+    /// The end of the recording.
+    End,
+    /// A decode error: the replay cannot go on.
+    Failed,
+}
+
 /// A recording being replayed: the reader and the decoded packet not yet published.
 struct Replay {
     reader: Recording,
@@ -404,13 +415,14 @@ impl Replay {
         })
     }
 
-    /// Makes sure some data waits to be published; false at the end of the recording (a file
-    /// cut short ends at the cut, with the reader's warning), or at a decode error: it is
-    /// logged with the file and the byte, and ends the replay as its end would, since
-    /// replaying again would only meet it again.
-    fn fill(&mut self, p: &ReplayParams) -> bool {
+    /// Makes sure some data waits to be published: [`Fill::End`] at the end of the recording
+    /// (a file cut short ends at the cut, with the reader's warning); [`Fill::Failed`] at a
+    /// decode error, logged with the file and the byte: it ends the replay as its end would,
+    /// but is not looped over, since the next pass would only meet it again.
+    fn fill(&mut self, p: &ReplayParams) -> Fill {
         match self.try_fill(p) {
-            Ok(more) => more,
+            Ok(true) => Fill::Data,
+            Ok(false) => Fill::End,
             Err(error) => {
                 tracing::error!(
                     path = %p.path.display(),
@@ -419,7 +431,7 @@ impl Replay {
                     "the recording cannot be read past byte {}: the replay ends there",
                     self.packet_offset
                 );
-                false
+                Fill::Failed
             }
         }
     }
@@ -458,6 +470,29 @@ impl Replay {
             (Some(e), Some(f)) => Some(e.min(f)),
             (e, f) => e.or(f),
         }
+    }
+}
+
+/// Gaps in a replay's time logged one by one; later ones are counted (a hostile file can have
+/// one at every event), and the count is logged at the end.
+const MAX_LOGGED_GAPS: u64 = 16;
+
+/// Logs the `n`th gap the pacer skipped, in the packet at byte `offset`.
+fn log_gap(gap: crate::pacing::Skip, offset: u64, max_gap_s: f64, n: u64) {
+    if n <= MAX_LOGGED_GAPS {
+        tracing::warn!(
+            from_t_us = gap.from_t_us,
+            to_t_us = gap.to_t_us,
+            delta_us = gap.delta_us(),
+            offset,
+            max_gap_s,
+            "the recording's time jumps by {:.3} s in the packet at byte {offset}: skipped, not \
+             waited out",
+            gap.delta_us() as f64 / 1e6
+        );
+    }
+    if n == MAX_LOGGED_GAPS {
+        tracing::warn!("further gaps in the recording's time are skipped without a line each");
     }
 }
 
@@ -508,6 +543,8 @@ fn run_replay(
     let mut credit_givers = 0usize;
     let mut last_t_us = 0;
     let mut skipped_reported = 0u64;
+    // Gaps in the recording's time the pacer skipped.
+    let mut gaps = 0u64;
     let waiting_since = Instant::now();
     let mut waiting = p.wait_for_readers > 0;
     let inputs: Vec<&dyn predator_runtime::Wakeable<ipc::Service>> = credits
@@ -551,8 +588,9 @@ fn run_replay(
             }
         }
         for _ in 0..MAX_BATCHES_PER_WAKE {
-            if !replay.fill(p) {
-                if p.loop_playback {
+            let fill = replay.fill(p);
+            if fill != Fill::Data {
+                if fill == Fill::End && p.loop_playback {
                     tracing::info!("end of the recording: looping");
                     replay = Replay::open(p)?;
                     skipped_reported = 0;
@@ -560,7 +598,11 @@ fn run_replay(
                     pacer.reanchor();
                     continue;
                 }
-                tracing::info!(t_us = last_t_us, "end of the recording");
+                tracing::info!(
+                    t_us = last_t_us,
+                    gaps_skipped = gaps,
+                    "end of the recording"
+                );
                 end_of_stream(events_out, last_t_us, width, height)?;
                 return Ok(Flow::Stop);
             }
@@ -572,17 +614,8 @@ fn run_replay(
             } else {
                 let due = pacer.due(t, now);
                 if let Some(gap) = due.skipped {
-                    tracing::warn!(
-                        from_t_us = gap.from_t_us,
-                        to_t_us = gap.to_t_us,
-                        delta_us = gap.delta_us(),
-                        offset = replay.packet_offset,
-                        max_gap_s = p.max_gap_s,
-                        "the recording's time jumps by {:.3} s in the packet at byte {}: skipped, \
-                         not waited out",
-                        gap.delta_us() as f64 / 1e6,
-                        replay.packet_offset
-                    );
+                    gaps += 1;
+                    log_gap(gap, replay.packet_offset, p.max_gap_s, gaps);
                 }
                 due.at > now
             };

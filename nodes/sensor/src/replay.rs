@@ -29,8 +29,9 @@ pub struct ReplayParams {
     pub max_in_flight_batches: u64,
     /// Recording time to skip at the start, in seconds. Default 0.
     pub start_offset_s: f64,
-    /// Start again at the end (with `start_offset_s`), instead of ending the stream. Default
-    /// false.
+    /// Start again at the end (with `start_offset_s`; a file cut short ends at the cut),
+    /// instead of ending the stream. A decode error ends the stream whatever this says.
+    /// Default false.
     pub loop_playback: bool,
     /// Most events in one published batch. Default 8192 (the message's limit).
     pub max_events_per_batch: usize,
