@@ -10,8 +10,8 @@
 mod timeline;
 
 use libfuzzer_sys::fuzz_target;
-use predator_sensor::Packet;
 use predator_sensor::aedat3::{Aedat3Options, Aedat3Reader};
+use predator_sensor::Packet;
 
 fuzz_target!(|data: &[u8]| {
     let options = Aedat3Options {

@@ -10,8 +10,8 @@
 mod timeline;
 
 use libfuzzer_sys::fuzz_target;
-use predator_sensor::Packet;
 use predator_sensor::aedat4::{Aedat4Options, Aedat4Reader, ParallelOptions};
+use predator_sensor::Packet;
 
 fuzz_target!(|data: &[u8]| {
     let options = Aedat4Options {

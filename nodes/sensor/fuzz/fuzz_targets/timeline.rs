@@ -9,7 +9,9 @@
 use std::time::{Duration, Instant};
 
 use predator_sensor::pacing::{batches, BatchLimits, Pacer, DEFAULT_MAX_GAP_US};
-use predator_sensor::timeline::{JumpDetector, RateProfile, DEFAULT_MAX_BINS, DEFAULT_MAX_LISTED_JUMPS};
+use predator_sensor::timeline::{
+    JumpDetector, RateProfile, DEFAULT_MAX_BINS, DEFAULT_MAX_LISTED_JUMPS,
+};
 use predator_sensor::Packet;
 
 /// The replay's default batch bounds.
