@@ -450,7 +450,7 @@ impl Replay {
             if let Some(first) = self.packet.events.first() {
                 let skip = *self
                     .skip_before_us
-                    .get_or_insert(first.t_us + (p.start_offset_s * 1e6) as i64);
+                    .get_or_insert(first.t_us.saturating_add((p.start_offset_s * 1e6) as i64));
                 self.packet.events.retain(|e| e.t_us >= skip);
                 self.packet.frames.retain(|f| f.frame_end_t_us >= skip);
             }

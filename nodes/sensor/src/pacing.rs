@@ -180,7 +180,10 @@ pub fn batches(events: &[DvsEvent], limits: BatchLimits) -> impl Iterator<Item =
     std::iter::from_fn(move || {
         let first = rest.first()?;
         let mut n = 1;
-        while n < rest.len().min(max_events) && rest[n].t_us - first.t_us < limits.max_span_us {
+        // Saturating: a recording's timestamps may be anything, i64::MIN and i64::MAX included.
+        while n < rest.len().min(max_events)
+            && rest[n].t_us.saturating_sub(first.t_us) < limits.max_span_us
+        {
             n += 1;
         }
         let (batch, tail) = rest.split_at(n);
@@ -324,5 +327,15 @@ mod tests {
         .collect();
         assert_eq!(by_span, vec![10; 10]);
         assert_eq!(batches(&[], limits).count(), 0);
+        // The extremes of a hostile file's time: no overflow, and the jumps cut batches.
+        let extremes: Vec<DvsEvent> = [i64::MIN, i64::MAX, i64::MIN, i64::MIN + 1]
+            .map(|t| DvsEvent::new(t, 0, 0, true))
+            .to_vec();
+        let cut: Vec<usize> = batches(&extremes, limits).map(<[DvsEvent]>::len).collect();
+        assert_eq!(
+            cut,
+            vec![1, 3],
+            "back in time stays in a batch, as it always did"
+        );
     }
 }

@@ -234,3 +234,113 @@ fn the_replay_of_a_recording_with_jumps_never_waits_longer_than_the_gap_limit() 
         }
     }
 }
+
+/// What the fuzz targets check of every decoded recording (`fuzz/fuzz_targets/timeline.rs`),
+/// here for the normal test suite: the rate summary and jump list stay within their bounds, and
+/// a replay's pacer never schedules a batch more than the gap limit after the one before it.
+struct TimelineCheck {
+    rate: crate::timeline::RateProfile,
+    jumps: crate::timeline::JumpDetector,
+    pacer: Pacer,
+    now: Instant,
+    limit: Duration,
+    events: u64,
+}
+
+impl TimelineCheck {
+    const SPEED: f64 = 0.5;
+    const LIMITS: crate::pacing::BatchLimits = crate::pacing::BatchLimits {
+        max_events: 8192,
+        max_span_us: 1_000,
+    };
+
+    fn new() -> Self {
+        let gap = crate::pacing::DEFAULT_MAX_GAP_US + Self::LIMITS.max_span_us;
+        Self {
+            rate: crate::timeline::RateProfile::default(),
+            jumps: crate::timeline::JumpDetector::default(),
+            pacer: Pacer::with_max_gap(Self::SPEED, crate::pacing::DEFAULT_MAX_GAP_US),
+            now: Instant::now(),
+            limit: Duration::from_secs_f64(gap as f64 / Self::SPEED / 1e6)
+                + Duration::from_micros(1),
+            events: 0,
+        }
+    }
+
+    fn push(&mut self, packet: &Packet, offset: u64) {
+        for e in &packet.events {
+            self.rate.push(e.t_us);
+            self.jumps.push(e.t_us, offset);
+        }
+        self.events += packet.events.len() as u64;
+        assert!(self.rate.counts().len() <= DEFAULT_MAX_BINS);
+        assert_eq!(self.rate.counts().iter().sum::<u64>(), self.events);
+        for batch in crate::pacing::batches(&packet.events, Self::LIMITS) {
+            let due = self.pacer.due(batch[0].t_us, self.now);
+            assert!(due.at >= self.now && due.at - self.now <= self.limit);
+            self.now = due.at;
+        }
+    }
+}
+
+/// Reads `bytes` as every format, checking what is decoded.
+fn check_timeline(bytes: &[u8]) {
+    if let Ok(mut r) = crate::aedat2::Aedat2Reader::new(bytes) {
+        let (mut check, mut packet) = (TimelineCheck::new(), Packet::default());
+        let mut offset = r.stats().bytes_read;
+        while let Ok(true) = r.next_packet(251, &mut packet) {
+            check.push(&packet, offset);
+            offset = r.stats().bytes_read;
+        }
+    }
+    if let Ok(mut r) = crate::aedat3::Aedat3Reader::new(bytes) {
+        let (mut check, mut packet) = (TimelineCheck::new(), Packet::default());
+        let mut offset = r.stats().bytes_read;
+        for _ in 0..10_000 {
+            match r.next_packet(&mut packet) {
+                Ok(true) => check.push(&packet, offset),
+                Ok(false) | Err(_) => break,
+            }
+            offset = r.stats().bytes_read;
+        }
+    }
+    if let Ok(mut r) = crate::aedat4::Aedat4Reader::new(bytes) {
+        let (mut check, mut packet) = (TimelineCheck::new(), Packet::default());
+        for _ in 0..10_000 {
+            match r.next_packet(&mut packet) {
+                Ok(true) => check.push(&packet, r.last_packet().map_or(0, |p| p.offset)),
+                Ok(false) => break,
+                Err(_) => {}
+            }
+        }
+    }
+}
+
+#[test]
+fn mutated_recordings_keep_their_rate_summary_and_replay_pacing_in_bounds() {
+    let mut rng = Rng(0x0DD_BA11_CAFE_F00D);
+    let mut w = crate::aedat2::Aedat2Writer::new(Vec::new()).unwrap();
+    let events: Vec<DvsEvent> = (0..64)
+        .map(|i| DvsEvent::new(i * 997, 1, 2, true))
+        .collect();
+    w.write_events(&events).unwrap();
+    let originals = [
+        w.finish().unwrap(),
+        random_aedat2(4_000),
+        aedat3_two_packets(i32::MAX).0,
+        crate::aedat3::tests::sample_file(),
+        file(
+            Compression::None,
+            &crate::aedat4::tests::sample_packets(),
+            true,
+        ),
+    ];
+    for original in &originals {
+        check_timeline(original);
+        for _ in 0..300 {
+            let mut bytes = original.clone();
+            crate::test_support::mutate(&mut rng, &mut bytes);
+            check_timeline(&bytes);
+        }
+    }
+}

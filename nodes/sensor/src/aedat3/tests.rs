@@ -75,7 +75,7 @@ fn frame(
 }
 
 /// One packet of each type, with overflow and skipped events.
-pub(super) fn sample_file() -> Vec<u8> {
+pub(crate) fn sample_file() -> Vec<u8> {
     let mut out = header(DAVIS240);
     out.extend(packet(
         1,

@@ -181,7 +181,7 @@ pub(crate) fn file(
 }
 
 /// One of each kind of packet.
-pub(super) fn sample_packets() -> Vec<(i32, Vec<u8>)> {
+pub(crate) fn sample_packets() -> Vec<(i32, Vec<u8>)> {
     let pixels: Vec<u8> = (0..6u8).collect();
     vec![
         (
