@@ -6,7 +6,7 @@ use std::io::{Seek, SeekFrom};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
-use crate::aedat2::{Aedat2Error, Aedat2Reader};
+use crate::aedat2::{Aedat2Error, Aedat2Options, Aedat2Reader};
 use crate::aedat3::{Aedat3Error, Aedat3Reader};
 use crate::aedat4::{Aedat4Error, Aedat4Reader, ParallelOptions, StreamKind};
 use crate::io::read_full;
@@ -14,6 +14,13 @@ use crate::packet::Packet;
 
 /// Events per packet asked of the AEDAT 2.0 reader (the other formats have packets of their own).
 const PACKET_EVENTS: usize = 8192;
+/// The AEDAT 2.0 reader's options: a packet starts where the time jumps, so the byte offset
+/// of a packet names the record of a jump ([`crate::timeline`], a replay's gap log).
+const AEDAT2_OPTIONS: Aedat2Options = Aedat2Options {
+    chip: None,
+    shutter: None,
+    split_at_jump_us: Some(crate::timeline::DEFAULT_JUMP_US),
+};
 
 /// A recording that cannot be read. Its message names the file; the cause (the decoder's
 /// error, with the byte offset) is its [`source`](std::error::Error::source), printed after it
@@ -170,7 +177,7 @@ impl Recording {
         let p = path.to_path_buf();
         let reader = match &start[..n] {
             s if s.starts_with(b"#!AER-DAT2.0") => Reader::V2(Box::new(
-                Aedat2Reader::new(file)
+                Aedat2Reader::with_options(file, AEDAT2_OPTIONS)
                     .map_err(|source| RecordingError::Aedat2 { path: p, source })?,
             )),
             s if s.starts_with(b"#!AER-DAT3.1") => Reader::V3(Box::new(

@@ -285,13 +285,26 @@ impl TimelineCheck {
 
 /// Reads `bytes` as every format, checking what is decoded.
 fn check_timeline(bytes: &[u8]) {
-    if let Ok(mut r) = crate::aedat2::Aedat2Reader::new(bytes) {
+    let split = crate::aedat2::Aedat2Options {
+        split_at_jump_us: Some(1_000_000),
+        ..crate::aedat2::Aedat2Options::default()
+    };
+    if let Ok(mut r) = crate::aedat2::Aedat2Reader::with_options(bytes, split) {
         let (mut check, mut packet) = (TimelineCheck::new(), Packet::default());
         let mut offset = r.stats().bytes_read;
+        let mut events = Vec::new();
         while let Ok(true) = r.next_packet(251, &mut packet) {
             check.push(&packet, offset);
+            events.extend_from_slice(&packet.events);
             offset = r.stats().bytes_read;
         }
+        // Split where the time jumps or not, the same events come out.
+        let mut whole = crate::aedat2::Aedat2Reader::new(bytes).unwrap();
+        let mut unsplit = Vec::new();
+        while let Ok(true) = whole.next_packet(251, &mut packet) {
+            unsplit.extend_from_slice(&packet.events);
+        }
+        assert_eq!(events, unsplit);
     }
     if let Ok(mut r) = crate::aedat3::Aedat3Reader::new(bytes) {
         let (mut check, mut packet) = (TimelineCheck::new(), Packet::default());
@@ -343,4 +356,29 @@ fn mutated_recordings_keep_their_rate_summary_and_replay_pacing_in_bounds() {
             check_timeline(&bytes);
         }
     }
+}
+
+#[test]
+fn an_aedat2_time_jump_is_reported_at_the_byte_of_its_record() {
+    let dir = Dir::new("jump2");
+    let mut w = crate::aedat2::Aedat2Writer::new(Vec::new()).unwrap();
+    let times = [0, 10, 5_000_000, 5_000_010, 3, 4];
+    let events: Vec<DvsEvent> = times
+        .iter()
+        .map(|&t| DvsEvent::new(t, 1, 2, true))
+        .collect();
+    w.write_events(&events).unwrap();
+    let bytes = w.finish().unwrap();
+    let body = (bytes.len() - 8 * times.len()) as u64;
+    let path = dir.write("jump.aedat", &bytes);
+    let mut r = Recording::open(&path).unwrap();
+    let s = summarize(&mut r, |_| {}).unwrap();
+    let at: Vec<(u64, i64)> = s
+        .jumps
+        .first
+        .iter()
+        .map(|j| (j.offset, j.delta_us))
+        .collect();
+    assert_eq!(at, vec![(body + 16, 4_999_990), (body + 32, -5_000_007)]);
+    assert_eq!(r.counts().events, 6, "splitting packets loses nothing");
 }

@@ -112,8 +112,9 @@ impl Default for RateProfile {
 /// One jump of a recording's time between two consecutive events.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct TimeJump {
-    /// Byte offset in the file of the packet (AEDAT 3.1, 4.0) or the stretch of records
-    /// (AEDAT 2.0, up to 8192 events) that holds the later event.
+    /// Byte offset in the file of the packet that holds the later event: in AEDAT 3.1 and 4.0
+    /// the file's packet; in AEDAT 2.0 (whose [`Recording`] starts a packet wherever the time
+    /// jumps) the record where it jumps.
     pub offset: u64,
     /// Time of the earlier event, µs.
     pub from_t_us: i64,

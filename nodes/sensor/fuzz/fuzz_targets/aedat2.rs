@@ -46,8 +46,10 @@ fuzz_target!(|data: &[u8]| {
     let mut with_header = HEADER.to_vec();
     with_header.extend_from_slice(data);
     drain(&with_header, Aedat2Options::default());
+    // With the chip forced, and packets split where the time jumps (as `Recording` reads).
     let forced = Aedat2Options {
         chip: Some(Chip::Davis346),
+        split_at_jump_us: Some(1_000_000),
         ..Aedat2Options::default()
     };
     drain(data, forced);

@@ -23,6 +23,10 @@ pub struct Aedat2Options {
     /// The shutter mode for the exposure times of frames; `None` takes it from the header's
     /// `APS.GlobalShutter` preference, or [`ShutterMode::Global`] when there is none.
     pub shutter: Option<ShutterMode>,
+    /// End a packet before a record whose time is more than this many µs after the record
+    /// before it, or before it: a packet then starts at the record where the time jumps, so
+    /// its byte offset says where the jump is. `None` (the default): packets ignore time.
+    pub split_at_jump_us: Option<i64>,
 }
 
 /// Words skipped, by reason.
@@ -85,6 +89,35 @@ struct Clock {
 }
 
 impl Clock {
+    /// The time `ts` would unwrap to, without taking it.
+    fn peek(&self, ts: i32) -> i64 {
+        let wraps = self
+            .previous
+            .is_some_and(|previous| previous >= 0 && ts < 0 && ts.wrapping_sub(previous) >= 0);
+        let offset = if wraps {
+            self.offset.saturating_add(1 << 32)
+        } else {
+            self.offset
+        };
+        offset.saturating_add(i64::from(ts))
+    }
+
+    /// The time of the record taken last, if one was.
+    fn last(&self) -> Option<i64> {
+        self.previous
+            .map(|previous| self.offset.saturating_add(i64::from(previous)))
+    }
+
+    /// Whether a record stamped `ts` jumps more than `limit_us` ahead of the record before it,
+    /// or goes back.
+    fn jumps(&self, ts: i32, limit_us: Option<i64>) -> bool {
+        let (Some(limit), Some(last)) = (limit_us, self.last()) else {
+            return false;
+        };
+        let step = self.peek(ts).saturating_sub(last);
+        step < 0 || step > limit
+    }
+
     fn unwrap(&mut self, ts: i32, stats: &mut Aedat2Stats) -> i64 {
         if let Some(previous) = self.previous {
             if previous >= 0 && ts < 0 && ts.wrapping_sub(previous) >= 0 {
@@ -118,6 +151,8 @@ pub struct Aedat2Reader<R> {
     clock: Clock,
     frames: FrameAssembler,
     imu: Option<PartialImu>,
+    /// [`Aedat2Options::split_at_jump_us`].
+    split_at_jump_us: Option<i64>,
     /// An error found after the packet it ended was handed out.
     pending: Option<Aedat2Error>,
     finished: bool,
@@ -146,6 +181,7 @@ impl<R: Read> Aedat2Reader<R> {
             clock: Clock::default(),
             frames,
             imu: None,
+            split_at_jump_us: options.split_at_jump_us,
             pending: None,
             finished: false,
         })
@@ -165,7 +201,9 @@ impl<R: Read> Aedat2Reader<R> {
     ///
     /// Stops when `out` holds `max_events` items (DVS events, IMU samples and special events
     /// together; at least 1), right after an APS frame completes (so a packet has at most one
-    /// frame), after 2^20 records, or at the end of the file. Returns `Ok(false)` only at the
+    /// frame), after 2^20 records, before a record whose time jumps (with
+    /// [`Aedat2Options::split_at_jump_us`]; never before the first record of a call), or at
+    /// the end of the file. Returns `Ok(false)` only at the
     /// end, with `out` empty; a packet may be empty while more follows (a stretch of skipped
     /// words). A truncated last record is an error returned after the packet before it; after
     /// that error, or the end, every call returns `Ok(false)`. An I/O error may be retried.
@@ -195,7 +233,7 @@ impl<R: Read> Aedat2Reader<R> {
             // (the common case by far); anything else goes through `decode` one record at a time.
             if self.imu.is_none() {
                 let room = (max_items - out.items()).min(MAX_RECORDS_PER_CALL - records);
-                let used = self.fast_dvs(room, out);
+                let used = self.fast_dvs(room, records, out);
                 if used > 0 {
                     records += used;
                     self.stats.bytes_read = self.input.offset();
@@ -204,6 +242,9 @@ impl<R: Read> Aedat2Reader<R> {
                     }
                     continue;
                 }
+            }
+            if records > 0 && self.next_record_jumps() {
+                break;
             }
             records += 1;
             let Some(record) = self.input.take_record() else {
@@ -235,9 +276,20 @@ impl<R: Read> Aedat2Reader<R> {
         Ok(true)
     }
 
+    /// Whether the next buffered record's time jumps ([`Aedat2Options::split_at_jump_us`]).
+    fn next_record_jumps(&self) -> bool {
+        let Some(record) = self.input.available().get(..8) else {
+            return false;
+        };
+        let ts = i32::from_be_bytes([record[4], record[5], record[6], record[7]]);
+        self.clock.jumps(ts, self.split_at_jump_us)
+    }
+
     /// Decodes up to `room` consecutive plain DVS event records (no APS, IMU or special word)
-    /// from the buffered input into `out`; returns how many records it consumed.
-    fn fast_dvs(&mut self, room: usize, out: &mut Packet) -> usize {
+    /// from the buffered input into `out`; returns how many records it consumed. It stops
+    /// before a record whose time jumps, unless that is the first record of the call (none of
+    /// the `before` records consumed so far).
+    fn fast_dvs(&mut self, room: usize, before: usize, out: &mut Packet) -> usize {
         let (width, height) = (self.header.width, self.header.height);
         let available = self.input.available();
         let records = (available.len() / 8).min(room);
@@ -248,6 +300,9 @@ impl<R: Read> Aedat2Reader<R> {
                 break;
             }
             let ts = i32::from_be_bytes([record[4], record[5], record[6], record[7]]);
+            if used + before > 0 && self.clock.jumps(ts, self.split_at_jump_us) {
+                break;
+            }
             let t = self.clock.unwrap(ts, &mut self.stats);
             push_dvs(addr, t, (width, height), &mut self.stats, out);
             used += 1;
