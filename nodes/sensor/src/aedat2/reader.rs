@@ -89,32 +89,14 @@ struct Clock {
 }
 
 impl Clock {
-    /// The time `ts` would unwrap to, without taking it.
-    fn peek(&self, ts: i32) -> i64 {
-        let wraps = self
-            .previous
-            .is_some_and(|previous| previous >= 0 && ts < 0 && ts.wrapping_sub(previous) >= 0);
-        let offset = if wraps {
-            self.offset.saturating_add(1 << 32)
-        } else {
-            self.offset
-        };
-        offset.saturating_add(i64::from(ts))
-    }
-
-    /// The time of the record taken last, if one was.
-    fn last(&self) -> Option<i64> {
-        self.previous
-            .map(|previous| self.offset.saturating_add(i64::from(previous)))
-    }
-
-    /// Whether a record stamped `ts` jumps more than `limit_us` ahead of the record before it,
-    /// or goes back.
+    /// Whether a record stamped `ts` would be more than `limit_us` after the record before it
+    /// once unwrapped, or before it (without taking it).
     fn jumps(&self, ts: i32, limit_us: Option<i64>) -> bool {
-        let (Some(limit), Some(last)) = (limit_us, self.last()) else {
+        let (Some(limit), Some(previous)) = (limit_us, self.previous) else {
             return false;
         };
-        let step = self.peek(ts).saturating_sub(last);
+        let wraps = previous >= 0 && ts < 0 && ts.wrapping_sub(previous) >= 0;
+        let step = i64::from(ts) - i64::from(previous) + if wraps { 1 << 32 } else { 0 };
         step < 0 || step > limit
     }
 
