@@ -12,5 +12,6 @@ mod control;
 mod isolation;
 mod pipeline;
 mod recordings;
+mod recordings_cut;
 mod signals;
 mod supervision;

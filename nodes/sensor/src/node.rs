@@ -154,15 +154,26 @@ fn live_status(what: &str, status: Result<crate::dvnet::Status, crate::dvnet::Dv
             failures,
         }) => {
             if failures <= 1 {
-                tracing::warn!(stream = what, %error, ?retry_in, "DV stream unavailable; retrying");
+                tracing::warn!(
+                    stream = what,
+                    error = %crate::ErrorChain(&error),
+                    ?retry_in,
+                    "DV stream unavailable; retrying"
+                );
             } else {
-                tracing::debug!(stream = what, %error, ?retry_in, failures, "still unavailable");
+                tracing::debug!(
+                    stream = what,
+                    error = %crate::ErrorChain(&error),
+                    ?retry_in,
+                    failures,
+                    "still unavailable"
+                );
             }
             false
         }
         Err(error) => {
             // A malformed packet: skipped, the connection goes on.
-            tracing::warn!(stream = what, %error, "DV packet skipped");
+            tracing::warn!(stream = what, error = %crate::ErrorChain(&error), "DV packet skipped");
             false
         }
         Ok(_) => false,
@@ -366,6 +377,17 @@ fn run_synthetic(
     Ok(())
 }
 
+/// What [`Replay::fill`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fill {
+    /// Data waits to be published.
+    Data,
+    /// The end of the recording.
+    End,
+    /// A decode error: the replay cannot go on.
+    Failed,
+}
+
 /// A recording being replayed: the reader and the decoded packet not yet published.
 struct Replay {
     reader: Recording,
@@ -376,6 +398,8 @@ struct Replay {
     next_frame: usize,
     /// Events before this recording time are skipped (`start_offset_s`).
     skip_before_us: Option<i64>,
+    /// Byte offset of `packet` in the file.
+    packet_offset: u64,
 }
 
 impl Replay {
@@ -387,27 +411,46 @@ impl Replay {
             next_event: 0,
             next_frame: 0,
             skip_before_us: None,
+            packet_offset: 0,
         })
     }
 
-    /// Makes sure some data waits to be published; false at the end of the recording.
-    fn fill(&mut self, p: &ReplayParams) -> Result<bool, RuntimeError> {
+    /// Makes sure some data waits to be published: [`Fill::End`] at the end of the recording
+    /// (a file cut short ends at the cut, with the reader's warning); [`Fill::Failed`] at a
+    /// decode error, logged with the file and the byte: it ends the replay as its end would,
+    /// but is not looped over, since the next pass would only meet it again.
+    fn fill(&mut self, p: &ReplayParams) -> Fill {
+        match self.try_fill(p) {
+            Ok(true) => Fill::Data,
+            Ok(false) => Fill::End,
+            Err(error) => {
+                tracing::error!(
+                    path = %p.path.display(),
+                    offset = self.packet_offset,
+                    error = %crate::ErrorChain(&error),
+                    "the recording cannot be read past byte {}: the replay ends there",
+                    self.packet_offset
+                );
+                Fill::Failed
+            }
+        }
+    }
+
+    fn try_fill(&mut self, p: &ReplayParams) -> Result<bool, crate::recording::RecordingError> {
         while self.next_event >= self.packet.events.len()
             && self.next_frame >= self.packet.frames.len()
         {
             self.next_event = 0;
             self.next_frame = 0;
-            let more = self
-                .reader
-                .next_packet(&mut self.packet)
-                .map_err(RuntimeError::stage)?;
+            self.packet_offset = self.reader.counts().bytes_read;
+            let more = self.reader.next_packet(&mut self.packet)?;
             if !more {
                 return Ok(false);
             }
             if let Some(first) = self.packet.events.first() {
                 let skip = *self
                     .skip_before_us
-                    .get_or_insert(first.t_us + (p.start_offset_s * 1e6) as i64);
+                    .get_or_insert(first.t_us.saturating_add((p.start_offset_s * 1e6) as i64));
                 self.packet.events.retain(|e| e.t_us >= skip);
                 self.packet.frames.retain(|f| f.frame_end_t_us >= skip);
             }
@@ -427,6 +470,29 @@ impl Replay {
             (Some(e), Some(f)) => Some(e.min(f)),
             (e, f) => e.or(f),
         }
+    }
+}
+
+/// Gaps in a replay's time logged one by one; later ones are counted (a hostile file can have
+/// one at every event), and the count is logged at the end.
+const MAX_LOGGED_GAPS: u64 = 16;
+
+/// Logs the `n`th gap the pacer skipped, in the packet at byte `offset`.
+fn log_gap(gap: crate::pacing::Skip, offset: u64, max_gap_s: f64, n: u64) {
+    if n <= MAX_LOGGED_GAPS {
+        tracing::warn!(
+            from_t_us = gap.from_t_us,
+            to_t_us = gap.to_t_us,
+            delta_us = gap.delta_us(),
+            offset,
+            max_gap_s,
+            "the recording's time jumps by {:.3} s in the packet at byte {offset}: skipped, not \
+             waited out",
+            gap.delta_us() as f64 / 1e6
+        );
+    }
+    if n == MAX_LOGGED_GAPS {
+        tracing::warn!("further gaps in the recording's time are skipped without a line each");
     }
 }
 
@@ -467,7 +533,7 @@ fn run_replay(
         max_events: p.max_events_per_batch,
         max_span_us: (p.max_batch_span_ms * 1000.0).round() as i64,
     };
-    let mut pacer = Pacer::new(p.speed);
+    let mut pacer = Pacer::with_max_gap(p.speed, p.max_gap_us());
     let pipeline = p.pacing == Pacing::Pipeline;
     // Credits wake the loop as soon as a stage has taken a batch.
     let credits = pipeline
@@ -477,6 +543,8 @@ fn run_replay(
     let mut credit_givers = 0usize;
     let mut last_t_us = 0;
     let mut skipped_reported = 0u64;
+    // Gaps in the recording's time the pacer skipped.
+    let mut gaps = 0u64;
     let waiting_since = Instant::now();
     let mut waiting = p.wait_for_readers > 0;
     let inputs: Vec<&dyn predator_runtime::Wakeable<ipc::Service>> = credits
@@ -520,8 +588,9 @@ fn run_replay(
             }
         }
         for _ in 0..MAX_BATCHES_PER_WAKE {
-            if !replay.fill(p)? {
-                if p.loop_playback {
+            let fill = replay.fill(p);
+            if fill != Fill::Data {
+                if fill == Fill::End && p.loop_playback {
                     tracing::info!("end of the recording: looping");
                     replay = Replay::open(p)?;
                     skipped_reported = 0;
@@ -529,7 +598,11 @@ fn run_replay(
                     pacer.reanchor();
                     continue;
                 }
-                tracing::info!(t_us = last_t_us, "end of the recording");
+                tracing::info!(
+                    t_us = last_t_us,
+                    gaps_skipped = gaps,
+                    "end of the recording"
+                );
                 end_of_stream(events_out, last_t_us, width, height)?;
                 return Ok(Flow::Stop);
             }
@@ -539,7 +612,12 @@ fn run_replay(
             let held = if pipeline {
                 !gate.allows(events_out.next_seq(), now)
             } else {
-                pacer.due(t, now) > now
+                let due = pacer.due(t, now);
+                if let Some(gap) = due.skipped {
+                    gaps += 1;
+                    log_gap(gap, replay.packet_offset, p.max_gap_s, gaps);
+                }
+                due.at > now
             };
             if held {
                 break;

@@ -153,7 +153,7 @@ pub(super) const STREAMS: &[StreamSpec] = &[
 ];
 
 /// A file of `packets` (stream id, uncompressed content); `finished` writes a data table.
-pub(super) fn file(
+pub(crate) fn file(
     compression: Compression,
     packets: &[(i32, Vec<u8>)],
     finished: bool,
@@ -181,7 +181,7 @@ pub(super) fn file(
 }
 
 /// One of each kind of packet.
-pub(super) fn sample_packets() -> Vec<(i32, Vec<u8>)> {
+pub(crate) fn sample_packets() -> Vec<(i32, Vec<u8>)> {
     let pixels: Vec<u8> = (0..6u8).collect();
     vec![
         (
