@@ -14,7 +14,13 @@ use serde::Deserialize;
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
+use crate::ros_domain::RosDomain;
 use crate::stages::{self, BuiltinStage};
+
+mod iox;
+mod locate;
+
+use locate::{key_at, key_from_text, unknown_field};
 
 /// A config that cannot be used, with the place that makes it so.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -85,6 +91,9 @@ struct RawConfig {
     #[serde(default = "default_stop_timeout_ms")]
     stop_timeout_ms: Spanned<u64>,
     nodes: BTreeMap<String, RawNode>,
+    ros_domain_id: Option<Spanned<toml::Value>>,
+    #[serde(default)]
+    share_ros_domain: bool,
 }
 
 fn default_stop_timeout_ms() -> Spanned<u64> {
@@ -159,12 +168,32 @@ pub struct LaunchConfig {
     pub stop_timeout: Duration,
     /// The nodes, in file order (the start order).
     pub nodes: Vec<NodeSpec>,
+    /// The DDS domain of the instance's ROS 2 nodes (`ros_domain_id`; default: each node's own).
+    pub ros_domain: RosDomain,
+    /// `share_ros_domain = true`: this instance's controllers may share a DDS domain and a
+    /// `cmd_vel` topic with a running instance's (default false: the launcher refuses).
+    pub share_ros_domain: bool,
 }
 
 impl LaunchConfig {
     /// The node called `name`.
     pub fn node(&self, name: &str) -> Option<&NodeSpec> {
         self.nodes.iter().find(|n| n.name == name)
+    }
+
+    /// Gives every node the instance's DDS domain when the config sets `ros_domain_id` (as
+    /// `ROS_DOMAIN_ID` in its environment, which the ROS 2 stages read when their `ros2` table
+    /// names no domain; the check refuses a config that sets both). `instance` is the name the
+    /// instance runs as (`--name` or the config's).
+    pub fn apply_ros_domain(&mut self, instance: &str) {
+        if let Some(domain) = self.ros_domain.domain_of(instance) {
+            for node in &mut self.nodes {
+                node.env.insert(
+                    crate::ros_domain::ROS_DOMAIN_ID_VAR.to_string(),
+                    domain.to_string(),
+                );
+            }
+        }
     }
 }
 
@@ -308,20 +337,25 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
     let base = path.parent().unwrap_or(Path::new("."));
     let iceoryx2_config = match &raw.iceoryx2_config {
         Some(file) => {
-            let resolved = base.join(file.get_ref());
-            if !resolved.is_file() {
-                return Err(ctx.at(
-                    file.span(),
-                    "iceoryx2_config",
-                    format!("file {} does not exist", resolved.display()),
-                ));
-            }
-            check_iceoryx2_file(&resolved)?;
             // Absolute, so that control commands from another folder find the same file.
-            Some(std::fs::canonicalize(&resolved).unwrap_or(resolved))
+            let resolved =
+                predator_runtime::resolve_file("iceoryx2_config", base, Path::new(file.get_ref()))
+                    .map_err(|e| ctx.at(file.span(), "iceoryx2_config", e.to_string()))?;
+            iox::check_file(&resolved)?;
+            Some(resolved)
         }
-        None => None,
+        None => {
+            iox::check_root(&iox::default_root()).map_err(|e| {
+                ctx.at(
+                    0..0,
+                    "iceoryx2_config",
+                    format!("{e}; name an iceoryx2 config with another `global.root-path`"),
+                )
+            })?;
+            None
+        }
     };
+    let ros_domain = ros_domain(&ctx, raw.ros_domain_id.as_ref())?;
     let stop_ms = *raw.stop_timeout_ms.get_ref();
     if !(100..=60_000).contains(&stop_ms) {
         return Err(ctx.at(
@@ -364,10 +398,22 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
         let node_table = value.get_ref().as_table();
         let kind = node_kind(&ctx, &key_path, key.span(), raw_node)?;
         let params_value = node_table.and_then(|t| t.get("params"));
+        if let Some(setting) = &raw.ros_domain_id {
+            node_keeps_the_ros_domain(
+                &ctx,
+                &key_path,
+                key.span(),
+                raw_node,
+                params_value,
+                setting,
+            )?;
+        }
         let params_json = match &kind {
             NodeKind::Builtin(stage) => {
-                let stage = stages::find(stage).expect("node_kind checked the stage");
-                check_params(&ctx, &key_path, stage, params_value, base)?
+                let Some(stage) = stages::find(stage) else {
+                    return Err(ctx.at(key.span(), &key_path, format!("no stage `{stage}`")));
+                };
+                check_params(&ctx, &key_path, key.span(), stage, params_value, base)?
             }
             NodeKind::Command { .. } => external_params(&ctx, &key_path, params_value)?,
         };
@@ -402,50 +448,67 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
         iceoryx2_config,
         stop_timeout: Duration::from_millis(stop_ms),
         nodes,
+        ros_domain,
+        share_ros_domain: raw.share_ros_domain,
     })
 }
 
-/// iceoryx2 ignores keys it does not know; a typo there would silently keep a default. Every key
-/// of the file must exist in iceoryx2's own default config, with a value of the same kind.
-fn check_iceoryx2_file(path: &Path) -> Result<(), ConfigError> {
-    let text = read(path)?;
-    let ctx = Ctx { path, text: &text };
-    let doc = DeTable::parse(&text).map_err(|e| ctx.toml_error(None, e))?;
-    let defaults = toml::Table::try_from(iceoryx2::config::Config::default()).map_err(|e| {
-        ctx.at(
-            0..0,
-            "(file)",
-            format!("cannot list iceoryx2's settings: {e}"),
-        )
-    })?;
-    fn walk(
-        ctx: &Ctx<'_>,
-        prefix: &str,
-        table: &DeTable<'_>,
-        known: &toml::Table,
-    ) -> Result<(), ConfigError> {
-        for (k, v) in table.iter() {
-            let key = format!("{prefix}{}", k.get_ref());
-            let Some(default) = known.get(k.get_ref().as_ref()) else {
-                let mut names: Vec<&str> = known.keys().map(String::as_str).collect();
-                names.sort_unstable();
-                return Err(ctx.at(
-                    k.span(),
-                    &key,
-                    format!("iceoryx2 has no such setting (here: {})", names.join(", ")),
-                ));
-            };
-            match (v.get_ref().as_table(), default.as_table()) {
-                (Some(t), Some(d)) => walk(ctx, &format!("{key}."), t, d)?,
-                (None, None) => {}
-                _ => {
-                    return Err(ctx.at(v.span(), &key, format!("expected {}", default.type_str())))
-                }
-            }
+/// The top-level `ros_domain_id`: a domain id, or `"per-instance"`.
+fn ros_domain(
+    ctx: &Ctx<'_>,
+    setting: Option<&Spanned<toml::Value>>,
+) -> Result<RosDomain, ConfigError> {
+    let Some(setting) = setting else {
+        return Ok(RosDomain::PerNode);
+    };
+    let max = crate::ros_domain::MAX_DOMAIN_ID;
+    match setting.get_ref() {
+        toml::Value::Integer(d) if (0..=i64::from(max)).contains(d) => {
+            Ok(RosDomain::Fixed(*d as u16))
         }
-        Ok(())
+        toml::Value::String(s) if s == "per-instance" => Ok(RosDomain::PerInstance),
+        other => Err(ctx.at(
+            setting.span(),
+            "ros_domain_id",
+            format!("{other} is neither a domain id in 0..={max} nor \"per-instance\""),
+        )),
     }
-    walk(&ctx, "", doc.get_ref(), &defaults)
+}
+
+/// With a top-level `ros_domain_id`, no node sets a domain of its own (`params.ros2.domain_id`
+/// or `env.ROS_DOMAIN_ID`): one of the two would silently win.
+fn node_keeps_the_ros_domain(
+    ctx: &Ctx<'_>,
+    key_path: &str,
+    key_span: Range<usize>,
+    node: &RawNode,
+    params: Option<&Spanned<DeValue<'_>>>,
+    setting: &Spanned<toml::Value>,
+) -> Result<(), ConfigError> {
+    let (line, _) = ctx.line_col(setting.span().start);
+    let message = format!(
+        "the config's `ros_domain_id` (line {line}) sets the domain of every node; remove this key"
+    );
+    let own = params
+        .and_then(|p| p.get_ref().as_table())
+        .and_then(|t| t.get("ros2"))
+        .and_then(|r| r.get_ref().as_table())
+        .and_then(|r| r.get("domain_id"));
+    if let Some(own) = own {
+        return Err(ctx.at(
+            own.span(),
+            &format!("{key_path}.params.ros2.domain_id"),
+            message,
+        ));
+    }
+    if node.env.contains_key(crate::ros_domain::ROS_DOMAIN_ID_VAR) {
+        return Err(ctx.at(
+            key_span,
+            &format!("{key_path}.env.{}", crate::ros_domain::ROS_DOMAIN_ID_VAR),
+            message,
+        ));
+    }
+    Ok(())
 }
 
 fn node_kind(
@@ -558,6 +621,7 @@ fn check_restart(
 fn check_params(
     ctx: &Ctx<'_>,
     key_path: &str,
+    node_span: Range<usize>,
     stage: &BuiltinStage,
     params: Option<&Spanned<DeValue<'_>>>,
     base: &Path,
@@ -568,19 +632,34 @@ fn check_params(
             Some(t) => (v.span(), t.clone()),
             None => return Err(ctx.at(v.span(), &key, "expected a table".into())),
         },
-        None => (0..0, DeTable::new()),
+        // No table: an error (a required `source`) is about the node itself.
+        None => (node_span, DeTable::new()),
     };
-    let de = toml::de::Deserializer::from(Spanned::new(span.clone(), table));
+    let de = toml::de::Deserializer::from(Spanned::new(span.clone(), table.clone()));
     (stage.check_params)(de, base).map_err(|e| match e {
         stages::ParamsError::Toml(e) => {
             let inner = e.span().unwrap_or(span.clone());
             let mut err = ctx.at(inner.clone(), &key, e.message().to_string());
             let table = params.and_then(|p| p.get_ref().as_table());
-            if let Some(found) = key_at(table, inner.start) {
+            let found = key_at(table, inner.start);
+            // A key whose value is a table or an array is where the error is, not what it is.
+            let scalar = found.as_deref().is_some_and(|f| {
+                locate::value_at(table, f)
+                    .is_some_and(|v| !matches!(v, DeValue::Table(_) | DeValue::Array(_)))
+            });
+            if let (true, Some(found)) = (scalar, &found) {
                 err.key = format!("{key}.{found}");
             } else if let Some((name, at)) = unknown_field(e.message(), table) {
                 // Buffered (tagged) parameter types lose the spans: find the key by name.
                 err = ctx.at(at, &format!("{key}.{name}"), e.message().to_string());
+            } else if let Some((path, at)) = table.and_then(|t| {
+                let path = culprit(stage, base, &span, t)?;
+                Some((locate::dotted(&path), locate::span_of(t, &path)?))
+            }) {
+                // ... and a wrong value in them has no name either: find the entry by removal.
+                err = ctx.at(at, &format!("{key}.{path}"), e.message().to_string());
+            } else if let Some(found) = found {
+                err.key = format!("{key}.{found}");
             }
             err
         }
@@ -600,6 +679,30 @@ fn check_params(
             let at = at.unwrap_or(span.clone());
             ctx.at(at, &format!("{key}.{parameter}"), message)
         }
+    })
+}
+
+/// The entry of the params table `table` that makes its stage's shape check fail (see
+/// [`locate::culprit_by_removal`]).
+fn culprit(
+    stage: &BuiltinStage,
+    base: &Path,
+    span: &Range<usize>,
+    table: &DeTable<'_>,
+) -> Option<Vec<locate::Step>> {
+    let de = toml::de::Deserializer::from(Spanned::new(span.clone(), table.clone()));
+    let value = toml::Value::deserialize(de).ok()?;
+    locate::culprit_by_removal(&value, |candidate| {
+        let Ok(text) = toml::to_string(candidate) else {
+            return true;
+        };
+        let Ok(de) = toml::de::Deserializer::parse(&text) else {
+            return true;
+        };
+        matches!(
+            (stage.check_params)(de, base),
+            Err(stages::ParamsError::Toml(_))
+        )
     })
 }
 
@@ -629,32 +732,6 @@ fn external_params(
     Ok(value.to_string())
 }
 
-/// The key named by serde's "unknown field `x`" message, with its span in `table`.
-fn unknown_field(message: &str, table: Option<&DeTable<'_>>) -> Option<(String, Range<usize>)> {
-    let rest = message.split("unknown field `").nth(1)?;
-    let name = rest.split('`').next()?;
-    let span = table?.get(name)?.span();
-    Some((name.to_string(), span))
-}
-
-/// The dotted key inside `table` whose key or value holds byte `pos`. Tables are searched
-/// whatever their own span: a `[header]` table's span does not cover its keys.
-fn key_at(table: Option<&DeTable<'_>>, pos: usize) -> Option<String> {
-    let table = table?;
-    for (k, v) in table.iter() {
-        if k.span().contains(&pos) {
-            return Some(k.get_ref().to_string());
-        }
-        if let Some(inner) = key_at(v.get_ref().as_table(), pos) {
-            return Some(format!("{}.{inner}", k.get_ref()));
-        }
-        if v.get_ref().as_table().is_none() && v.span().contains(&pos) {
-            return Some(k.get_ref().to_string());
-        }
-    }
-    None
-}
-
 struct Ctx<'a> {
     path: &'a Path,
     text: &'a str,
@@ -682,214 +759,15 @@ impl Ctx<'_> {
 
     fn toml_error(&self, doc: Option<&DeTable<'_>>, e: toml::de::Error) -> ConfigError {
         let span = e.span().unwrap_or(0..0);
-        let key = key_at(doc, span.start).unwrap_or_else(|| "(document)".into());
+        let key = match doc {
+            Some(doc) => key_at(Some(doc), span.start),
+            // Not even parsed (a duplicate key or table): read the key off the text.
+            None => key_from_text(self.text, span.start),
+        }
+        .unwrap_or_else(|| "(document)".into());
         self.at(span, &key, e.message().trim().to_string())
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn parse_str(text: &str) -> Result<LaunchConfig, ConfigError> {
-        parse(Path::new("test.toml"), text)
-    }
-
-    const GOOD: &str = r#"
-name = "t1"
-[nodes.sensor]
-stage = "sensor"
-restart = { policy = "always", max = 3, window_s = 10, backoff_ms = 50 }
-[nodes.sensor.params]
-source = "synthetic"
-event_rate_hz = 1000.0
-
-[nodes.accumulator]
-stage = "accumulator"
-"#;
-
-    #[test]
-    fn overrides_change_keys_and_seeds_and_refuse_unknown_keys_by_name() {
-        let dir = std::env::temp_dir().join(format!("predator-overrides-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("o.toml");
-        std::fs::write(
-            &path,
-            "name = \"o1\"\n[nodes.sensor]\nstage = \"sensor\"\n[nodes.sensor.params]\n\
-             source = \"synthetic\"\nseed = 1\n[nodes.accumulator]\nstage = \"accumulator\"\n",
-        )
-        .unwrap();
-        let sets = |pairs: &[&str]| Overrides {
-            seed: Some(7),
-            sets: pairs
-                .iter()
-                .map(|p| Overrides::parse_set(p).unwrap())
-                .collect(),
-        };
-        let cfg = load_with(
-            &path,
-            &sets(&["nodes.accumulator.params.side=54", "name=o2"]),
-        )
-        .unwrap();
-        assert_eq!(cfg.name, "o2");
-        assert_eq!(cfg.path, path);
-        let params = |n: &str| cfg.node(n).unwrap().params_json.clone();
-        assert!(
-            params("sensor").contains("\"seed\":7"),
-            "{}",
-            params("sensor")
-        );
-        assert!(
-            params("accumulator").contains("\"side\":54"),
-            "{}",
-            params("accumulator")
-        );
-        let e = load_with(&path, &sets(&["nodes.accumulator.params.sides=54"])).unwrap_err();
-        assert_eq!(e.key, "nodes.accumulator.params.sides", "{e}");
-        assert!(e.path.contains("--set"), "{e}");
-        let e = load_with(&path, &sets(&["nodes.accumulator.params.side=40"])).unwrap_err();
-        assert_eq!(e.key, "nodes.accumulator.params.side", "{e}");
-        assert!(Overrides::parse_set("no-equals").is_err());
-        assert!(Overrides::parse_set("a..b=1").is_err());
-        std::fs::write(
-            &path,
-            "name = \"o3\"\n[nodes.accumulator]\nstage = \"accumulator\"\n",
-        )
-        .unwrap();
-        let e = load_with(
-            &path,
-            &Overrides {
-                seed: Some(1),
-                sets: vec![],
-            },
-        )
-        .unwrap_err();
-        assert_eq!(e.key, "--seed");
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn a_good_config_keeps_file_order_and_defaults() {
-        let c = parse_str(GOOD).unwrap();
-        assert_eq!(c.name, "t1");
-        let names: Vec<_> = c.nodes.iter().map(|n| n.name.as_str()).collect();
-        assert_eq!(names, ["sensor", "accumulator"]);
-        assert_eq!(c.nodes[0].restart.policy, Policy::Always);
-        assert_eq!(c.nodes[1].restart, RestartPolicy::default());
-        assert!(c.nodes[0].params_json.contains("\"event_rate_hz\":1000.0"));
-        assert_eq!(c.stop_timeout, Duration::from_secs(3));
-    }
-
-    #[test]
-    fn an_unknown_top_level_key_names_line_and_key() {
-        let e = parse_str("name = \"a\"\nbogus = 1\n[nodes.s]\nstage = \"sensor\"\n").unwrap_err();
-        assert_eq!((e.line, e.key.as_str()), (2, "bogus"), "{e}");
-        assert!(e.message.contains("unknown field"), "{e}");
-    }
-
-    #[test]
-    fn an_unknown_node_key_names_line_and_key() {
-        let e =
-            parse_str("name = \"a\"\n[nodes.s]\nstage = \"sensor\"\nrestrat = 1\n").unwrap_err();
-        assert_eq!((e.line, e.key.as_str()), (4, "nodes.s.restrat"), "{e}");
-    }
-
-    #[test]
-    fn an_unknown_stage_parameter_names_line_and_key() {
-        let text = "name = \"a\"\n[nodes.s]\nstage = \"sensor\"\n[nodes.s.params]\nsource = \"synthetic\"\nevent_rat_hz = 5.0\n";
-        let e = parse_str(text).unwrap_err();
-        assert_eq!(e.line, 6, "{e}");
-        assert_eq!(e.key, "nodes.s.params.event_rat_hz", "{e}");
-    }
-
-    #[test]
-    fn a_wrong_type_names_line_and_key() {
-        let e =
-            parse_str("name = \"a\"\nstop_timeout_ms = \"soon\"\n[nodes.s]\nstage = \"sensor\"\n")
-                .unwrap_err();
-        assert_eq!((e.line, e.key.as_str()), (2, "stop_timeout_ms"), "{e}");
-        let text = "name = \"a\"\n[nodes.s]\nstage = \"accumulator\"\n[nodes.s.params]\nevents_per_frame = \"many\"\n";
-        let e = parse_str(text).unwrap_err();
-        assert_eq!(
-            (e.line, e.key.as_str()),
-            (5, "nodes.s.params.events_per_frame"),
-            "{e}"
-        );
-    }
-
-    #[test]
-    fn an_unknown_stage_lists_the_known_ones() {
-        let e = parse_str("name = \"a\"\n[nodes.x]\nstage = \"teleporter\"\n").unwrap_err();
-        assert_eq!((e.line, e.key.as_str()), (3, "nodes.x.stage"), "{e}");
-        assert!(e.message.contains("sensor"), "{e}");
-    }
-
-    #[test]
-    fn a_missing_program_or_file_is_an_error() {
-        let e =
-            parse_str("name = \"a\"\n[nodes.x]\ncommand = [\"./no-such-program\"]\n").unwrap_err();
-        assert_eq!((e.line, e.key.as_str()), (3, "nodes.x.command"), "{e}");
-        let e = parse_str(
-            "name = \"a\"\niceoryx2_config = \"nope.toml\"\n[nodes.x]\nstage = \"sensor\"\n",
-        )
-        .unwrap_err();
-        assert_eq!((e.line, e.key.as_str()), (2, "iceoryx2_config"), "{e}");
-    }
-
-    #[test]
-    fn the_shipped_iceoryx2_config_checks_and_typos_in_one_are_found() {
-        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/iceoryx2.toml");
-        check_iceoryx2_file(&shipped).unwrap();
-        let dir = std::env::temp_dir().join(format!("predator-cfg-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let bad = dir.join("iox.toml");
-        std::fs::write(&bad, "[global]\nroot-path = \"/tmp/x/\"\n[global.node]\ncleanup-dead-nodes-on-creaton = true\n").unwrap();
-        let e = check_iceoryx2_file(&bad).unwrap_err();
-        assert_eq!(
-            (e.line, e.key.as_str()),
-            (4, "global.node.cleanup-dead-nodes-on-creaton"),
-            "{e}"
-        );
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn semantic_parameter_errors_point_at_the_parameter() {
-        let text =
-            "name = \"a\"\n[nodes.s]\nstage = \"accumulator\"\n[nodes.s.params]\nside = 40\n";
-        let e = parse_str(text).unwrap_err();
-        assert_eq!(e.key, "nodes.s.params.side", "{e}");
-        assert_eq!(e.line, 5, "{e}");
-    }
-
-    #[test]
-    fn errors_in_nested_parameter_tables_point_at_the_nested_key() {
-        let text = "name = \"a\"\n[nodes.c]\nstage = \"controller\"\n[nodes.c.params.field]\n\
-                    safety_radius_m = 0.7\nsoft_radius_m = 0.5\n";
-        let e = parse_str(text).unwrap_err();
-        assert_eq!(e.key, "nodes.c.params.field.soft_radius_m", "{e}");
-        assert_eq!(e.line, 6, "{e}");
-        let text = "name = \"a\"\n[nodes.c]\nstage = \"controller\"\n\
-                    [nodes.c.params.ros2]\nnamespace = \"robot\"\n";
-        let e = parse_str(text).unwrap_err();
-        assert_eq!(e.key, "nodes.c.params.ros2.namespace", "{e}");
-        assert_eq!(e.line, 5, "{e}");
-    }
-
-    #[test]
-    fn external_commands_take_any_params() {
-        let text = "name = \"a\"\n[nodes.x]\ncommand = [\"sh\", \"-c\", \"true\"]\nparams = { gain = 2 }\n";
-        let c = parse_str(text).unwrap();
-        assert!(matches!(c.nodes[0].kind, NodeKind::Command { .. }));
-        assert_eq!(c.nodes[0].params_json, r#"{"gain":2}"#);
-    }
-
-    #[test]
-    fn bad_names_and_empty_node_sets_are_refused() {
-        assert!(parse_str("name = \"a b\"\n[nodes.s]\nstage = \"sensor\"\n").is_err());
-        assert!(parse_str("name = \"a\"\n[nodes]\n").is_err());
-        let e = parse_str("name = \"a\"\n[nodes.s]\nstage = \"sensor\"\ncommand = [\"sh\"]\n")
-            .unwrap_err();
-        assert!(e.message.contains("not both"), "{e}");
-    }
-}
+mod tests;

@@ -22,6 +22,7 @@ pub mod progress;
 pub mod registry;
 pub mod report;
 pub mod restart;
+pub mod ros_domain;
 pub mod stages;
 pub mod supervisor;
 

@@ -20,6 +20,9 @@ pub struct Entry {
     /// The iceoryx2 config file the instance starts from, if any (control commands and probes
     /// must use the same one).
     pub iceoryx2_config: Option<String>,
+    /// Its controllers' DDS domains and `cmd_vel` topics (none in records of older launchers).
+    #[serde(default)]
+    pub robot_links: Vec<crate::ros_domain::RobotLink>,
 }
 
 /// The folder of the records: `$XDG_RUNTIME_DIR/predator`, else `/tmp/predator-<uid>`.
@@ -39,6 +42,42 @@ pub fn register(entry: &Entry) -> anyhow::Result<Registration> {
     let path = dir.join(format!("{}.json", entry.name));
     std::fs::write(&path, serde_json::to_vec(entry)?)?;
     Ok(Registration { path })
+}
+
+/// Records `entry` if `check` passes on the running instances (other than `entry`'s own name),
+/// holding the registry's lock from the check to the record, so that of two launchers starting
+/// at once the second sees the first.
+pub fn register_checked<E>(
+    entry: &Entry,
+    check: impl FnOnce(&[Entry]) -> Result<(), E>,
+) -> anyhow::Result<Registration>
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
+    let dir = dir();
+    std::fs::create_dir_all(&dir)?;
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(lock_path(&dir))?;
+    lock.lock()?;
+    let others: Vec<Entry> = running()
+        .into_iter()
+        .filter(|e| e.name != entry.name)
+        .collect();
+    check(&others)?;
+    let registration = register(entry)?;
+    lock.unlock()?;
+    Ok(registration)
+}
+
+/// The registry's lock file, beside its folder (`/tmp/predator-1000.lock`), so that nothing
+/// that reads the folder's records mistakes it for one.
+fn lock_path(dir: &std::path::Path) -> PathBuf {
+    let mut name = dir.file_name().unwrap_or_default().to_os_string();
+    name.push(".lock");
+    dir.with_file_name(name)
 }
 
 /// Removes its record when dropped.

@@ -45,6 +45,45 @@ fn check<P: StageParams>(
     serde_json::to_string(&params).map_err(ParamsError::Encode)
 }
 
+/// [`BuiltinStage::check_params`] of the sensor: its parameters, and a replayed recording's
+/// header (the format, the camera), so a file that is not a recording is refused by
+/// `predator check` and before `launch` starts anything, not by the node after its start.
+fn check_sensor(de: toml::de::Deserializer<'_>, base: &Path) -> Result<String, ParamsError> {
+    let params = predator_sensor::SensorParams::checked(de, base).map_err(|e| match e {
+        CheckedParamsError::Shape(e) => ParamsError::Toml(e),
+        CheckedParamsError::Value(e) => ParamsError::Invalid(e),
+    })?;
+    if let predator_sensor::SourceParams::Aedat(replay) = &params.source {
+        predator_sensor::recording::Recording::open(&replay.path).map_err(|e| {
+            ParamsError::Invalid(ParamError::unusable(
+                "path",
+                replay.path.display(),
+                HeaderError(e),
+            ))
+        })?;
+    }
+    serde_json::to_string(&params).map_err(ParamsError::Encode)
+}
+
+/// A recording whose header does not read. Its message leaves out the path, which the
+/// parameter error that holds it names already.
+#[derive(Debug, thiserror::Error)]
+#[error("{}", reason(.0))]
+struct HeaderError(#[source] predator_sensor::recording::RecordingError);
+
+/// The cause of a recording error without its leading path.
+fn reason(e: &predator_sensor::recording::RecordingError) -> String {
+    use std::error::Error as _;
+    match e.source() {
+        Some(cause) => cause.to_string(),
+        None => {
+            let text = e.to_string();
+            text.split_once(": ")
+                .map_or(text.clone(), |(_, rest)| rest.to_string())
+        }
+    }
+}
+
 /// Every built-in stage, in pipeline order.
 pub const STAGES: &[BuiltinStage] = &[
     BuiltinStage {
@@ -56,7 +95,7 @@ pub const STAGES: &[BuiltinStage] = &[
     BuiltinStage {
         name: "sensor",
         about: "produces DVS event batches and APS frames (source = \"synthetic\", \"aedat\", \"dv_tcp\" or \"sim\")",
-        check_params: check::<predator_sensor::SensorParams>,
+        check_params: check_sensor,
         run: predator_sensor::node::run,
     },
     BuiltinStage {

@@ -152,6 +152,9 @@ pub fn run(opts: &FramesArgs) -> anyhow::Result<()> {
     };
 
     let mut emit = |input: &CnnInput| -> anyhow::Result<bool> {
+        if opts.max.is_some_and(|m| count.get() >= m) {
+            return Ok(false); // `--max 0`: nothing at all
+        }
         let values = input.image().context("an input with an invalid side")?;
         let origin = if input.origin == INPUT_ORIGIN_APS {
             "aps"

@@ -18,6 +18,7 @@ use crate::config::{self, LaunchConfig};
 use crate::control::{self, ControlServer, PendingRequest};
 use crate::registry;
 use crate::report;
+use crate::ros_domain;
 use crate::supervisor::{Event, Supervisor};
 
 /// How often the launcher looks at its children (exit detection, restart timing).
@@ -74,11 +75,32 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
     predator_runtime::logging::init("launcher");
     let _span = tracing::info_span!("launcher").entered();
     let overrides = opts.overrides();
-    let cfg = config::load_with(&opts.config, &overrides)?;
+    let mut cfg = config::load_with(&opts.config, &overrides)?;
     let name = opts.name.clone().unwrap_or_else(|| cfg.name.clone());
+    cfg.apply_ros_domain(&name);
     let instance = Instance::new(&name, cfg.iceoryx2_config.as_deref())?;
+    let result = supervise(opts, overrides, cfg, &name, &instance);
+    if result.is_err() {
+        // A launch that failed before its nodes ran removes the iceoryx2 files it made (none
+        // of a live instance of the same name: `finish` leaves files that live nodes hold).
+        if let Err(e) = cleanup::finish(&instance) {
+            tracing::warn!(error = %e, "cannot remove the instance's iceoryx2 files");
+        }
+    }
+    result
+}
 
-    let stale = cleanup::remove_dead_nodes(&instance)?;
+/// Starts the nodes of `cfg` as instance `name` and supervises them until the instance stops.
+fn supervise(
+    opts: &LaunchArgs,
+    overrides: config::Overrides,
+    cfg: LaunchConfig,
+    name: &str,
+    instance: &Instance,
+) -> anyhow::Result<()> {
+    let name = name.to_string();
+
+    let stale = cleanup::remove_dead_nodes(instance)?;
     if stale.removed > 0 {
         tracing::info!(
             removed = stale.removed,
@@ -90,8 +112,8 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
     }
 
     let node = instance.create_node::<ipc::Service>("launcher")?;
-    let control = ControlServer::create(&node, &instance)?;
-    let stats = stats_subscriber(&node, &instance)?;
+    let control = ControlServer::create(&node, instance)?;
+    let stats = stats_subscriber(&node, instance)?;
     // A simulated run is scored: the launcher reads the world and the pipeline's outputs.
     let simulated = cfg
         .nodes
@@ -104,9 +126,14 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
         );
     }
     let chase = simulated
-        .then(|| ChaseFeed::new(&node, &instance))
+        .then(|| ChaseFeed::new(&node, instance))
         .transpose()?;
-    let _registration = registry::register(&registry::Entry {
+    let robot_links = ros_domain::robot_links(
+        &cfg,
+        &name,
+        std::env::var(ros_domain::ROS_DOMAIN_ID_VAR).ok().as_deref(),
+    )?;
+    let entry = registry::Entry {
         name: name.clone(),
         pid: std::process::id(),
         config: cfg.path.display().to_string(),
@@ -114,11 +141,32 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
             .iceoryx2_config
             .as_ref()
             .map(|p| p.display().to_string()),
+        robot_links,
+    };
+    // Checked and recorded under the registry's lock: of two launches at once, one is refused.
+    let _registration = registry::register_checked(&entry, |running| {
+        let others: Vec<ros_domain::RunningLinks<'_>> = running
+            .iter()
+            .map(|e| ros_domain::RunningLinks {
+                instance: &e.name,
+                links: &e.robot_links,
+            })
+            .collect();
+        ros_domain::check_shared_robots(
+            &name,
+            &opts.config.display().to_string(),
+            &entry.robot_links,
+            cfg.share_ros_domain,
+            &others,
+        )
     })?;
 
     let exe = std::env::current_exe().context("cannot find the predator binary")?;
     let sup = Supervisor::new(instance.clone(), exe, cfg.stop_timeout, cfg.nodes.clone());
     tracing::info!(instance = %name, config = %cfg.path.display(), nodes = cfg.nodes.len(), "launching");
+    for link in &entry.robot_links {
+        tracing::info!(node = %link.node, domain = link.domain, cmd_vel = %link.cmd_vel, "controller's ROS 2 domain");
+    }
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
@@ -133,6 +181,7 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
     let mut launcher = Launcher {
         sup,
         stats,
+        instance: name.clone(),
         config: opts.config.clone(),
         overrides,
         duration: opts.duration,
@@ -176,7 +225,7 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
     drop(launcher);
     drop(control);
     drop(node);
-    let leftovers = cleanup::finish(&instance)?;
+    let leftovers = cleanup::finish(instance)?;
     if !leftovers.is_empty() {
         tracing::warn!(
             files = leftovers.len(),
@@ -198,6 +247,7 @@ enum Step {
 struct Launcher {
     sup: Supervisor,
     stats: Subscriber<ipc::Service, NodeStats, ()>,
+    instance: String,
     config: PathBuf,
     overrides: config::Overrides,
     duration: Option<Duration>,
@@ -218,7 +268,13 @@ impl Launcher {
                 COMMAND_STATUS => control::answer(request, &reply(sup, true, "")),
                 COMMAND_RESTART => {
                     let node_name = text_of(&request.payload().node);
-                    match restart(sup, &self.config, &self.overrides, &node_name) {
+                    match restart(
+                        sup,
+                        &self.instance,
+                        &self.config,
+                        &self.overrides,
+                        &node_name,
+                    ) {
                         Ok(i) => self.pending.push(PendingRestart {
                             request,
                             node: i,
@@ -274,6 +330,10 @@ impl Launcher {
         for request in self.stop_replies.drain(..) {
             control::answer(request, &reply(&self.sup, true, "stopping"));
         }
+        // Exits since the last tick first: a node that exited is not reported as running.
+        for event in self.sup.poll() {
+            log_event(&event);
+        }
         self.drain_stats();
         let mut final_status: Vec<_> = (0..self.sup.nodes().len())
             .map(|i| self.sup.status(i))
@@ -313,6 +373,7 @@ fn stats_subscriber(
 /// Rereads the config (with the run's overrides) and restarts node `name` with its new section.
 fn restart(
     sup: &mut Supervisor,
+    instance: &str,
     config_path: &Path,
     overrides: &config::Overrides,
     name: &str,
@@ -324,8 +385,9 @@ fn restart(
             known.join(", ")
         )
     })?;
-    let cfg: LaunchConfig = config::load_with(config_path, overrides)
+    let mut cfg: LaunchConfig = config::load_with(config_path, overrides)
         .context("the config no longer checks; nothing restarted")?;
+    cfg.apply_ros_domain(instance);
     let spec = cfg.node(name).cloned().ok_or_else(|| {
         anyhow!(
             "node `{name}` is no longer in {}; nothing restarted",

@@ -74,8 +74,7 @@ impl InferencerParams {
 
 impl StageParams for InferencerParams {
     fn resolve(&mut self, base: &Path) -> Result<(), ParamError> {
-        let path = base.join(&self.weights);
-        self.weights = std::fs::canonicalize(&path).unwrap_or(path);
+        self.weights = predator_runtime::resolve_file("weights", base, &self.weights)?;
         // The whole file is checked here, so `predator check` and the launcher catch it.
         self.load().map(drop)
     }

@@ -74,7 +74,9 @@ pub mod stats;
 
 pub use error::RuntimeError;
 pub use instance::{validate_instance_name, validate_node_name, Instance, NameError};
-pub use params::{Bounds, CheckedParamsError, ParamError, Relation, StageParams};
+pub use params::{
+    resolve_file, Bounds, CheckedParamsError, FileProblem, ParamError, Relation, StageParams,
+};
 pub use payload::Payload;
 pub use ports::{EventInput, EventOutput, Input, Output, PortId, Wakeable};
 pub use stage::{open_stats, parse_params, with_qos, EventTopic, Flow, StageNode, Stop, Wake};

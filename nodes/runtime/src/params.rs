@@ -16,7 +16,7 @@
 //! ```
 
 use std::fmt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -363,9 +363,93 @@ impl ParamError {
     }
 }
 
+/// Why a path that must name a readable file cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FileProblem {
+    /// The path is empty.
+    #[error("a file is required")]
+    Empty,
+    /// Nothing is there.
+    #[error("no such file")]
+    Missing,
+    /// A directory is there, where a file is expected.
+    #[error("is a directory, not a file")]
+    Directory,
+    /// Something else is there (a socket, a device).
+    #[error("not a regular file")]
+    NotRegular,
+    /// It cannot be looked at (permissions, a broken link).
+    #[error("cannot be read: {0}")]
+    Unreadable(#[source] std::io::Error),
+}
+
+impl FileProblem {
+    /// What is at `path`: `None` for a regular file (through links), else the problem.
+    pub fn of(path: &Path) -> Option<Self> {
+        if path.as_os_str().is_empty() {
+            return Some(Self::Empty);
+        }
+        match std::fs::metadata(path) {
+            Ok(m) if m.is_file() => None,
+            Ok(m) if m.is_dir() => Some(Self::Directory),
+            Ok(_) => Some(Self::NotRegular),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Some(Self::Missing),
+            Err(e) => Some(Self::Unreadable(e)),
+        }
+    }
+}
+
+/// The file parameter `parameter` = `path`, resolved against `base` (the launch config's folder)
+/// and made absolute, or [`ParamError::Unusable`] with a [`FileProblem`] when it is not a
+/// regular file: every stage parameter that names a file goes through here, so a directory, a
+/// missing file and an empty path are told apart alike everywhere.
+pub fn resolve_file(parameter: &str, base: &Path, path: &Path) -> Result<PathBuf, ParamError> {
+    if path.as_os_str().is_empty() {
+        return Err(ParamError::unusable(parameter, "\"\"", FileProblem::Empty));
+    }
+    let joined = base.join(path);
+    if let Some(problem) = FileProblem::of(&joined) {
+        return Err(ParamError::unusable(parameter, joined.display(), problem));
+    }
+    Ok(std::fs::canonicalize(&joined).unwrap_or(joined))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_file_parameter_tells_a_directory_a_missing_file_and_an_empty_path_apart() {
+        let dir = std::env::temp_dir().join(format!("predator-file-param-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("sub")).unwrap();
+        std::fs::write(dir.join("f.bin"), b"x").unwrap();
+        let problem = |p: &str| match resolve_file("path", &dir, Path::new(p)).unwrap_err() {
+            ParamError::Unusable {
+                source, parameter, ..
+            } => {
+                assert_eq!(parameter, "path");
+                source.to_string()
+            }
+            other => panic!("{other}"),
+        };
+        assert_eq!(problem("sub"), "is a directory, not a file");
+        assert_eq!(problem("none.bin"), "no such file");
+        assert_eq!(problem(""), "a file is required");
+        let resolved = resolve_file("path", &dir, Path::new("f.bin")).unwrap();
+        assert!(
+            resolved.is_absolute() && resolved.ends_with("f.bin"),
+            "{}",
+            resolved.display()
+        );
+        let e = resolve_file("weights", &dir, Path::new("sub")).unwrap_err();
+        assert!(e.to_string().starts_with("weights = "), "{e}");
+        assert!(
+            e.to_string().ends_with("sub: is a directory, not a file"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn bounds_reject_nan_and_infinity_and_respect_the_open_end() {

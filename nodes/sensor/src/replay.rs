@@ -113,27 +113,9 @@ impl ReplayParams {
         if self.path.as_os_str().is_empty() {
             return Err(ParamError::unusable("path", "\"\"", PathProblem::Required));
         }
-        let path = base.join(&self.path);
-        if !path.is_file() {
-            return Err(ParamError::unusable(
-                "path",
-                path.display(),
-                PathProblem::Missing,
-            ));
-        }
-        self.path = std::fs::canonicalize(&path).unwrap_or(path);
+        self.path = predator_runtime::resolve_file("path", base, &self.path)?;
         self.labels = match &self.labels {
-            Some(l) => {
-                let l = base.join(l);
-                if !l.is_file() {
-                    return Err(ParamError::unusable(
-                        "labels",
-                        l.display(),
-                        PathProblem::Missing,
-                    ));
-                }
-                Some(std::fs::canonicalize(&l).unwrap_or(l))
-            }
+            Some(l) => Some(predator_runtime::resolve_file("labels", base, l)?),
             None => crate::labels::beside(&self.path),
         };
         Ok(())
