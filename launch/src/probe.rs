@@ -3,6 +3,8 @@
 
 use std::collections::VecDeque;
 
+pub mod target;
+
 use predator_messages::{
     text_of, ApsFrame, CnnInput, CnnOutput, ControllerState, DvsEvent, EventBatchHeader, NodeStats,
     PreyPosition, Stamp, CNN_OUTPUT_NAMES, FSM_NAMES, INPUT_ORIGIN_APS, STOP_NAMES,

@@ -25,6 +25,8 @@ pub struct BuiltinStage {
     pub name: &'static str,
     /// One line for `--help` and errors.
     pub about: &'static str,
+    /// The topics it publishes (besides `runtime/stats`, which every node publishes).
+    pub publishes: &'static [&'static str],
     /// Checks a `params` table and returns it as JSON for the node process; file paths in it
     /// are resolved against the launch config's folder (the second argument).
     pub check_params: fn(toml::de::Deserializer<'_>, &Path) -> Result<String, ParamsError>,
@@ -89,42 +91,49 @@ pub const STAGES: &[BuiltinStage] = &[
     BuiltinStage {
         name: "world",
         about: "the simulated arena: two Summit XL bodies, laser and odometry over ROS 2 as a real base, the prey's behaviour, captures",
+        publishes: &["sim/world", "sim/chase"],
         check_params: check::<predator_world::WorldParams>,
         run: predator_world::node::run,
     },
     BuiltinStage {
         name: "sensor",
         about: "produces DVS event batches and APS frames (source = \"synthetic\", \"aedat\", \"dv_tcp\" or \"sim\")",
+        publishes: &["dvs/events", "aps/frames", "truth/labels"],
         check_params: check_sensor,
         run: predator_sensor::node::run,
     },
     BuiltinStage {
         name: "accumulator",
         about: "turns DVS events into CNN inputs (5k-event histograms as PRED18)",
+        publishes: &["cnn/input", "dvs/credit"],
         check_params: check::<predator_accumulator::AccumulatorParams>,
         run: predator_accumulator::node::run,
     },
     BuiltinStage {
         name: "inferencer",
         about: "PRED18's CNN on hand-written SIMD kernels: CNN inputs to the 10 class probabilities (weights in safetensors)",
+        publishes: &["cnn/output"],
         check_params: check::<predator_inferencer::InferencerParams>,
         run: predator_inferencer::node::run,
     },
     BuiltinStage {
         name: "oracle",
         about: "perfect perception: CNN outputs from the ground truth (the controller's upper bound)",
+        publishes: &["cnn/output"],
         check_params: check::<predator_oracle::OracleParams>,
         run: predator_oracle::node::run,
     },
     BuiltinStage {
         name: "extractor",
         about: "turns CNN outputs into the prey's angle and distance (PRED18's analog and digital decisions)",
+        publishes: &["prey/position"],
         check_params: check::<predator_extractor::ExtractorParams>,
         run: predator_extractor::node::run,
     },
     BuiltinStage {
         name: "controller",
         about: "chases the prey: FSM with potential-field avoidance, cmd_vel over ROS 2 (stops on dead perception)",
+        publishes: &["controller/state"],
         check_params: check::<predator_controller::ControllerParams>,
         run: predator_controller::node::run,
     },
@@ -135,7 +144,40 @@ pub fn find(name: &str) -> Option<&'static BuiltinStage> {
     STAGES.iter().find(|s| s.name == name)
 }
 
+/// The built-in stages that publish `topic`.
+pub fn publishers_of(topic: &str) -> Vec<&'static str> {
+    STAGES
+        .iter()
+        .filter(|s| s.publishes.contains(&topic))
+        .map(|s| s.name)
+        .collect()
+}
+
 /// The names of the built-in stages.
 pub fn names() -> Vec<&'static str> {
     STAGES.iter().map(|s| s.name).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_published_topic_is_a_predator_topic_and_each_stage_output_has_a_publisher() {
+        for stage in STAGES {
+            for topic in stage.publishes {
+                assert!(
+                    predator_messages::topic::info(topic).is_some(),
+                    "{}: {topic}",
+                    stage.name
+                );
+            }
+        }
+        for topic in predator_messages::topic::ALL {
+            if topic.name != predator_messages::topic::NODE_STATS.name {
+                assert!(!publishers_of(topic.name).is_empty(), "{}", topic.name);
+            }
+        }
+        assert_eq!(publishers_of("cnn/output"), ["inferencer", "oracle"]);
+    }
 }

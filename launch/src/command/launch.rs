@@ -136,7 +136,11 @@ fn supervise(
     let entry = registry::Entry {
         name: name.clone(),
         pid: std::process::id(),
-        config: cfg.path.display().to_string(),
+        // Absolute, so that a probe from another folder finds the same file.
+        config: std::fs::canonicalize(&cfg.path)
+            .unwrap_or_else(|_| cfg.path.clone())
+            .display()
+            .to_string(),
         iceoryx2_config: cfg
             .iceoryx2_config
             .as_ref()

@@ -23,6 +23,7 @@ use predator_messages::{
 };
 use predator_runtime::{clock, Instance, Payload};
 
+use crate::probe::target::{self, ProbeError, Publisher, Silence};
 use crate::probe::{json_line, render_image, text_line, Describe, EventBatchView, Line, RateMeter};
 
 /// Buffer the probe asks for (at most the service's).
@@ -48,7 +49,8 @@ pub struct ProbeArgs {
     /// Draw images (CNN inputs) in the terminal.
     #[arg(long)]
     pub show: bool,
-    /// Wait this long for the service to appear.
+    /// Wait this long for the service to appear (a known topic: an unknown one is an error at
+    /// once). While it waits, and while nothing publishes, the probe says so once on stderr.
     #[arg(long, value_name = "SECONDS", value_parser = super::seconds, default_value = "10")]
     pub wait: Duration,
     /// When listing: measure rates over this many seconds.
@@ -161,17 +163,17 @@ pub fn list(instance: &Instance, window: Duration, json: bool) -> anyhow::Result
             info
         })
         .collect();
+    if infos.is_empty() {
+        return Err(ProbeError::NoServices {
+            instance: instance.name().to_string(),
+            running: is_running(instance),
+        }
+        .into());
+    }
     if json {
         for i in &infos {
             println!("{}", serde_json::to_string(i)?);
         }
-        return Ok(());
-    }
-    if infos.is_empty() {
-        println!(
-            "instance `{}` has no services (is it running?)",
-            instance.name()
-        );
         return Ok(());
     }
     println!(
@@ -226,23 +228,99 @@ fn type_name_of<T: iceoryx2::prelude::ZeroCopySend>() -> String {
         .to_string()
 }
 
+/// Whether the launcher of `instance` runs.
+fn is_running(instance: &Instance) -> bool {
+    crate::registry::running()
+        .iter()
+        .any(|e| e.name == instance.name())
+}
+
+/// The topics of the instance's services.
+fn topics(instance: &Instance, found: &[Found]) -> Vec<String> {
+    found
+        .iter()
+        .filter_map(|f| topic_of(instance.name(), f.name.as_str()).map(str::to_string))
+        .collect()
+}
+
+/// Says once on stderr what the probe waits for, and for whom.
+struct Waiting<'a> {
+    topic: &'a str,
+    instance: &'a Instance,
+    said: bool,
+}
+
+impl Waiting<'_> {
+    fn say(&mut self, why: Silence) {
+        if self.said {
+            return;
+        }
+        self.said = true;
+        let why = if is_running(self.instance) {
+            why
+        } else {
+            Silence::NotRunning
+        };
+        let stages = crate::stages::publishers_of(self.topic);
+        let nodes = publishing_nodes(self.instance, &stages);
+        let note = target::waiting_note(
+            self.topic,
+            self.instance.name(),
+            why,
+            nodes.as_deref(),
+            &stages,
+        );
+        eprintln!("{note}");
+    }
+}
+
+/// The nodes of the running instance's launch config that run one of `stages` (`None` when
+/// the instance or its config is not known).
+fn publishing_nodes(instance: &Instance, stages: &[&str]) -> Option<Vec<Publisher>> {
+    let entry = crate::registry::running()
+        .into_iter()
+        .find(|e| e.name == instance.name())?;
+    // The file may have changed since the launch; then the stages alone are named.
+    let cfg = crate::config::load(std::path::Path::new(&entry.config)).ok()?;
+    let nodes = cfg
+        .nodes
+        .iter()
+        .filter_map(|n| match n.kind {
+            crate::config::NodeKind::Builtin(stage) if stages.contains(&stage) => Some(Publisher {
+                node: n.name.clone(),
+                stage: stage.to_string(),
+            }),
+            _ => None,
+        })
+        .collect();
+    Some(nodes)
+}
+
 /// `predator probe SERVICE`.
 pub fn echo(instance: &Instance, service: &str, opts: &ProbeArgs) -> anyhow::Result<()> {
     let topic = topic_of(instance.name(), service)
         .unwrap_or(service)
         .to_string();
     let name = instance.service_name(&topic)?;
+    target::check_topic(
+        &topic,
+        instance.name(),
+        &topics(instance, &services(instance)?),
+    )?;
     let node = instance.create_node::<ipc::Service>(&format!("probe-{}", std::process::id()))?;
     let deadline = Instant::now() + opts.wait;
+    let mut waiting = Waiting {
+        topic: &topic,
+        instance,
+        said: false,
+    };
     let type_name = loop {
         if let Some(found) = services(instance)?.into_iter().find(|f| f.name == name) {
             break found.type_name();
         }
+        waiting.say(Silence::NoService);
         if Instant::now() >= deadline {
-            let known: Vec<String> = services(instance)?
-                .iter()
-                .filter_map(|f| topic_of(instance.name(), f.name.as_str()).map(str::to_string))
-                .collect();
+            let known = topics(instance, &services(instance)?);
             bail!(
                 "no service `{topic}` in instance `{}` after {:.1} s (services: {})",
                 instance.name(),
@@ -260,13 +338,13 @@ pub fn echo(instance: &Instance, service: &str, opts: &ProbeArgs) -> anyhow::Res
     };
     let mut printer = Printer::new(&topic, &type_name, opts);
     if type_name == type_name_of::<DvsEvent>() {
-        return echo_events(&node, &name, opts, &mut printer);
+        return echo_events(&node, &name, opts, &mut printer, &mut waiting);
     }
     // Each fixed-size payload the probe can print, named by its type (no hand-typed names).
     macro_rules! echo_as {
         ($($t:ty),*) => {$(
             if type_name == type_name_of::<$t>() {
-                return echo_fixed::<$t>(&node, &name, opts, &mut printer);
+                return echo_fixed::<$t>(&node, &name, opts, &mut printer, &mut waiting);
             }
         )*};
     }
@@ -402,12 +480,16 @@ fn echo_fixed<T: Payload + Describe>(
     name: &ServiceName,
     opts: &ProbeArgs,
     printer: &mut Printer<'_>,
+    waiting: &mut Waiting<'_>,
 ) -> anyhow::Result<()> {
     let service = node
         .service_builder(name)
         .publish_subscribe::<T>()
         .open()
         .map_err(|e| anyhow!("cannot open {name}: {e:?}"))?;
+    if service.dynamic_config().number_of_publishers() == 0 {
+        waiting.say(Silence::NoPublisher);
+    }
     let buffer = service
         .static_config()
         .subscriber_max_buffer_size()
@@ -435,6 +517,7 @@ fn echo_events(
     name: &ServiceName,
     opts: &ProbeArgs,
     printer: &mut Printer<'_>,
+    waiting: &mut Waiting<'_>,
 ) -> anyhow::Result<()> {
     let service = node
         .service_builder(name)
@@ -442,6 +525,9 @@ fn echo_events(
         .user_header::<EventBatchHeader>()
         .open()
         .map_err(|e| anyhow!("cannot open {name}: {e:?}"))?;
+    if service.dynamic_config().number_of_publishers() == 0 {
+        waiting.say(Silence::NoPublisher);
+    }
     let buffer = service
         .static_config()
         .subscriber_max_buffer_size()
