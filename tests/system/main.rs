@@ -7,6 +7,7 @@
 mod harness;
 
 mod chase;
+mod cli;
 mod config_errors;
 mod control;
 mod isolation;
