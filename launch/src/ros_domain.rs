@@ -188,7 +188,7 @@ pub fn check_shared_robots(
     links: &[RobotLink],
     share: bool,
     running: &[RunningLinks<'_>],
-) -> Result<(), SharedRobot> {
+) -> Result<(), Box<SharedRobot>> {
     if share {
         return Ok(());
     }
@@ -199,7 +199,7 @@ pub fn check_shared_robots(
                 .iter()
                 .find(|l| l.domain == link.domain && l.cmd_vel == link.cmd_vel)
             {
-                return Err(SharedRobot {
+                return Err(Box::new(SharedRobot {
                     instance: instance.to_string(),
                     node: link.node.clone(),
                     other: other.instance.to_string(),
@@ -207,7 +207,7 @@ pub fn check_shared_robots(
                     domain: link.domain,
                     topic: link.cmd_vel.clone(),
                     config: config.to_string(),
-                });
+                }));
             }
         }
     }
