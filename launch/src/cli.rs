@@ -108,3 +108,46 @@ impl Command {
         }
     }
 }
+
+/// The text of a failed command's error: its chain of causes joined by `: `, each cause once. An
+/// error whose own message already ends with its cause's (`path: {source}` and a `#[source]`)
+/// would otherwise print the cause twice (`X: msg: msg`), as `{:#}` does.
+pub fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let part = cause.to_string();
+        if text.ends_with(&part) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&part);
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_text;
+
+    /// An error that repeats its cause in its message, as `#[error("{path}: {source}")]` does.
+    #[derive(Debug, thiserror::Error)]
+    #[error("scene.aedat: {source}")]
+    struct Repeats {
+        #[source]
+        source: std::io::Error,
+    }
+
+    #[test]
+    fn each_cause_of_an_error_is_printed_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::Other, "Is a directory (os error 21)");
+        let e = anyhow::Error::new(Repeats { source: io }).context("cannot read the recording");
+        assert_eq!(
+            error_text(&e),
+            "cannot read the recording: scene.aedat: Is a directory (os error 21)"
+        );
+        let plain = anyhow::anyhow!("inner").context("outer");
+        assert_eq!(error_text(&plain), "outer: inner");
+    }
+}

@@ -315,6 +315,15 @@ pub fn load_with(path: &Path, overrides: &Overrides) -> Result<LaunchConfig, Con
 
 /// The text of the file at `path`, or an error at its line 1.
 fn read(path: &Path) -> Result<String, ConfigError> {
+    if let Some(problem) = predator_runtime::FileProblem::of(path) {
+        return Err(ConfigError {
+            path: path.display().to_string(),
+            line: 1,
+            column: 1,
+            key: "(file)".into(),
+            message: problem.to_string(),
+        });
+    }
     std::fs::read_to_string(path).map_err(|e| ConfigError {
         path: path.display().to_string(),
         line: 1,

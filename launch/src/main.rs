@@ -8,7 +8,7 @@ fn main() -> ExitCode {
     match predator::run(predator::cli::Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("predator: error: {e:#}");
+            eprintln!("predator: error: {}", predator::cli::error_text(&e));
             ExitCode::FAILURE
         }
     }

@@ -19,14 +19,14 @@ pub enum DatasetCommand {
     /// of the APS inputs).
     Build {
         /// The recordings.
-        #[arg(required = true)]
+        #[arg(required = true, value_parser = super::input_file)]
         recordings: Vec<PathBuf>,
         /// The dataset folder to write (dataset.json, train.bin, test.bin).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
         /// Accumulator parameters and options as a TOML file (keys: `train_fraction`,
         /// `mirror`, `exposure_shifts`, and an `[accumulator]` table); default: the defaults.
-        #[arg(long, value_name = "FILE")]
+        #[arg(long, value_name = "FILE", value_parser = super::input_file)]
         options: Option<PathBuf>,
         /// No augmentation.
         #[arg(long)]

@@ -14,6 +14,7 @@ use crate::progress::ProgressBar;
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
     /// The weights (safetensors).
+    #[arg(value_parser = super::input_file)]
     pub weights: PathBuf,
     /// A dataset folder (its test split), or labelled recordings.
     #[arg(required = true)]

@@ -11,6 +11,7 @@ pub enum ModelCommand {
     /// The architecture, parameter count and multiply-adds per frame of a weights file.
     Info {
         /// The weights (safetensors).
+        #[arg(value_parser = super::input_file)]
         weights: PathBuf,
         /// One JSON object instead of text.
         #[arg(long)]
@@ -20,6 +21,7 @@ pub enum ModelCommand {
     /// the same weights run in other tools.
     ExportOnnx {
         /// The weights (safetensors).
+        #[arg(value_parser = super::input_file)]
         weights: PathBuf,
         /// The ONNX file to write.
         #[arg(long, value_name = "FILE.onnx")]
@@ -28,6 +30,7 @@ pub enum ModelCommand {
     /// Convert jAER's network XML (as PRED18 shipped it) to safetensors.
     ImportJaer {
         /// jAER's network XML.
+        #[arg(value_parser = super::input_file)]
         xml: PathBuf,
         /// The safetensors file to write.
         #[arg(long, value_name = "FILE.safetensors")]
