@@ -141,7 +141,7 @@ mod tests {
 
     #[test]
     fn each_cause_of_an_error_is_printed_once() {
-        let io = std::io::Error::new(std::io::ErrorKind::Other, "Is a directory (os error 21)");
+        let io = std::io::Error::other("Is a directory (os error 21)");
         let e = anyhow::Error::new(Repeats { source: io }).context("cannot read the recording");
         assert_eq!(
             error_text(&e),
