@@ -205,6 +205,13 @@ fn a_second_instance_whose_controller_shares_a_domain_and_cmd_vel_is_refused_unl
     la.wait_running(&["controller"]);
 
     let cfg_b = b.write("b.toml", &controller_config(domain, &topic, ""));
+    // `check` passes the file (nothing is wrong with it) and says what a launch now would meet.
+    let out = run_ok(&["check", cfg_b.to_str().unwrap(), "--name", &b.name]);
+    let note = stderr(&out);
+    assert!(
+        note.contains("would be refused") && note.contains(&format!("`{}`", a.name)),
+        "{note}"
+    );
     let out = launch_to_its_end(&cfg_b, &b.name);
     assert_eq!(out.status.code(), Some(1));
     let err = stderr(&out);
