@@ -85,6 +85,16 @@ fn a_probe_of_an_instance_without_services_exits_1() {
             "{err}"
         );
     }
+    // A known topic of a stopped instance: said once, then given up at --wait.
+    let out = run(&["probe", "dvs/events", "--wait", "0.5", "--name", &s.name]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert_eq!(
+        err.matches("the instance is not running").count(),
+        1,
+        "{err}"
+    );
+    assert!(err.contains("the sensor stage"), "{err}");
     assert!(instance_files(&s.name).is_empty(), "the probe left files");
 }
 
