@@ -9,9 +9,13 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
-/// A running pipeline (synthetic sensor and accumulator, no CNN) of `s`.
+/// A running pipeline (synthetic sensor and accumulator, no CNN) of `s`, light on the CPU: the
+/// chase tests beside it need the machine.
 fn pipeline(s: &Scratch) -> Launch {
-    let cfg = s.write("p.toml", &pipeline_config(5.0, 1000));
+    let cfg = s.write(
+        "p.toml",
+        &pipeline_config(20.0, 1000).replace("event_rate_hz = 100000.0", "event_rate_hz = 5000.0"),
+    );
     let mut launch = Launch::start(&cfg, &s.name, &[]);
     launch.wait_running(&["sensor", "accumulator"]);
     // The accumulator's output service is there once it runs; wait for it to be listed.
@@ -260,8 +264,7 @@ fn a_node_that_exited_before_the_stop_is_not_reported_as_running() {
         "e.toml",
         &format!(
             "name = \"unused\"\n[nodes.quitter]\ncommand = [\"sh\", \"-c\", {script:?}]\n\
-             restart = {{ policy = \"never\" }}\n[nodes.sensor]\nstage = \"sensor\"\n\
-             params = {{ source = \"synthetic\" }}\n"
+             restart = {{ policy = \"never\" }}\n[nodes.stays]\ncommand = [\"sleep\", \"600\"]\n"
         ),
     );
     let out = Launch::start(&cfg, &s.name, &["--json"]).wait_exit();
