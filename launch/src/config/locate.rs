@@ -113,18 +113,50 @@ pub(super) fn dotted(path: &[Step]) -> String {
 
 /// `value` without the entry at `path` (unchanged when there is none).
 fn without(value: &toml::Value, path: &[Step]) -> toml::Value {
+    changed(value, path, None)
+}
+
+/// `value` with the entry at `path` replaced by `by` (unchanged when there is none).
+fn replaced(value: &toml::Value, path: &[Step], by: toml::Value) -> toml::Value {
+    changed(value, path, Some(by))
+}
+
+/// Stand-ins of every TOML type, for an entry that is required and so cannot be removed.
+fn stand_ins() -> [toml::Value; 6] {
+    [
+        toml::Value::Integer(0),
+        toml::Value::Float(0.0),
+        toml::Value::Boolean(false),
+        toml::Value::String(String::new()),
+        toml::Value::Array(Vec::new()),
+        toml::Value::Table(toml::Table::new()),
+    ]
+}
+
+/// `value` with the entry at `path` removed (`by` is `None`) or replaced.
+fn changed(value: &toml::Value, path: &[Step], by: Option<toml::Value>) -> toml::Value {
     let mut out = value.clone();
     let mut at = &mut out;
     for (i, step) in path.iter().enumerate() {
         let last = i + 1 == path.len();
         match (step, at) {
             (Step::Key(k), toml::Value::Table(t)) if last => {
-                t.remove(k);
+                match by {
+                    None => drop(t.remove(k)),
+                    Some(v) => {
+                        if let Some(slot) = t.get_mut(k) {
+                            *slot = v;
+                        }
+                    }
+                }
                 break;
             }
             (Step::Index(n), toml::Value::Array(a)) if last => {
                 if *n < a.len() {
-                    a.remove(*n);
+                    match by {
+                        None => drop(a.remove(*n)),
+                        Some(v) => a[*n] = v,
+                    }
                 }
                 break;
             }
@@ -146,9 +178,11 @@ fn without(value: &toml::Value, path: &[Step]) -> toml::Value {
 /// enums: the sensor's `source`, the world's obstacle `kind`), a wrong value comes without a
 /// span or a key (`invalid value: integer 100000, expected u16`). This finds the entry anyway:
 /// the deepest entry of `params` whose removal makes the table pass, or fail for another reason
-/// than its shape (`still_misshapen` says whether a table still fails its shape check). All
+/// than its shape (`still_misshapen` says whether a table still fails its shape check). Most
 /// parameters have defaults, so removing the bad entry is what a fix looks like; removing a tag
-/// (`source`) changes the shape error instead and is passed over.
+/// (`source`) changes the shape error instead and is passed over. A required entry (an
+/// obstacle's `radius_m`) cannot be removed: it is the culprit when a stand-in of another type
+/// in its place passes.
 pub(super) fn culprit_by_removal(
     params: &toml::Value,
     still_misshapen: impl Fn(&toml::Value) -> bool,
@@ -172,6 +206,9 @@ pub(super) fn culprit_by_removal(
             let mut candidate = path.clone();
             candidate.push(child.clone());
             !still_misshapen(&without(params, &candidate))
+                || stand_ins()
+                    .into_iter()
+                    .any(|v| !still_misshapen(&replaced(params, &candidate, v)))
         });
         match found {
             Some(child) => path.push(child),

@@ -228,7 +228,11 @@ fn a_wrong_value_in_a_tagged_parameter_table_names_its_key() {
     let text = "name = \"a\"\n[nodes.w]\nstage = \"world\"\n[[nodes.w.params.obstacles]]\n\
                 kind = \"cylinder\"\nx_m = 2.0\ny_m = 2.0\nradius_m = \"wide\"\nheight_m = 1.0\n";
     let e = parse_str(text).unwrap_err();
-    assert!(e.key.starts_with("nodes.w.params.obstacles.0"), "{e}");
+    assert_eq!(
+        (e.line, e.key.as_str()),
+        (8, "nodes.w.params.obstacles.0.radius_m"),
+        "{e}"
+    );
 }
 
 #[test]
