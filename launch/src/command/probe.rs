@@ -150,7 +150,7 @@ pub fn list(instance: &Instance, window: Duration, json: bool) -> anyhow::Result
                 counts[k] += c();
             }
         }
-        if node.wait(Duration::from_millis(10)).is_err() {
+        if !predator_runtime::signals::node_wait(&node, Duration::from_millis(10)) {
             break;
         }
     }
@@ -332,7 +332,7 @@ pub fn echo(instance: &Instance, service: &str, opts: &ProbeArgs) -> anyhow::Res
                 }
             );
         }
-        if node.wait(Duration::from_millis(20)).is_err() {
+        if !predator_runtime::signals::node_wait(&node, Duration::from_millis(20)) {
             return Ok(());
         }
     };
@@ -455,23 +455,22 @@ fn wait_loop(
         .map_err(|e| anyhow!("cannot attach timer: {e:?}"))?;
     let start = Instant::now();
     let mut failure = None;
-    waitset
-        .wait_and_process(|_| {
-            if let Some(l) = &listener {
-                let _ = l.try_wait(|_| {});
+    predator_runtime::signals::wait_and_process(&waitset, |_| {
+        if let Some(l) = &listener {
+            let _ = l.try_wait(|_| {});
+        }
+        match drain() {
+            Ok(true) if opts.duration.is_none_or(|d| start.elapsed() < d) => {
+                CallbackProgression::Continue
             }
-            match drain() {
-                Ok(true) if opts.duration.is_none_or(|d| start.elapsed() < d) => {
-                    CallbackProgression::Continue
-                }
-                Ok(_) => CallbackProgression::Stop,
-                Err(e) => {
-                    failure = Some(e);
-                    CallbackProgression::Stop
-                }
+            Ok(_) => CallbackProgression::Stop,
+            Err(e) => {
+                failure = Some(e);
+                CallbackProgression::Stop
             }
-        })
-        .map_err(|e| anyhow!("probe wait failed: {e:?}"))?;
+        }
+    })
+    .map_err(|e| anyhow!("probe wait failed: {e:?}"))?;
     failure.map_or(Ok(()), Err)
 }
 

@@ -39,9 +39,9 @@ pub fn classify(signal: Option<NonFatalFetchableSignal>) -> OnSignal {
     }
 }
 
-/// Call after a wait came back `Interrupt`: returns true when the process was asked to stop.
-/// Reading the last signal resets it, so the caller must act on a `true` itself (iceoryx2's next
-/// wait would not see the request again).
+/// Reads (and so resets) the last signal iceoryx2's handler caught and acts on it: returns true
+/// when the process was asked to stop, suspends it on SIGTSTP. The caller must act on a `true`
+/// itself: iceoryx2's next wait would not see the request again.
 pub fn after_interrupt() -> bool {
     let signal = SignalHandler::last_signal();
     match classify(signal) {
@@ -56,18 +56,21 @@ pub fn after_interrupt() -> bool {
             false
         }
         OnSignal::Continue => {
-            tracing::debug!(
-                ?signal,
-                "wait interrupted by a signal that is no stop request"
-            );
+            if signal.is_some() {
+                tracing::debug!(?signal, "a signal that is no stop request");
+            }
             false
         }
     }
 }
 
-/// `waitset.wait_and_process(f)`, but a signal other than SIGINT or SIGTERM that interrupts the
-/// wait does not end it: it waits again. Returns `TerminationRequest` on SIGINT/SIGTERM, and
-/// whatever else iceoryx2 returns (`StopRequest` when `f` said stop).
+/// `waitset.wait_and_process(f)`, but a signal other than SIGINT or SIGTERM does not end it.
+/// Returns `TerminationRequest` on SIGINT/SIGTERM, and whatever else iceoryx2 returns
+/// (`StopRequest` when `f` said stop).
+///
+/// Each round looks at the last signal itself before it waits: iceoryx2 reads (and resets) it at
+/// the start of every wait and keeps only SIGINT and SIGTERM, so a SIGTSTP that came while the
+/// callback ran would otherwise be lost.
 pub fn wait_and_process<S: Service, F>(
     waitset: &WaitSet<S>,
     mut f: F,
@@ -76,12 +79,12 @@ where
     F: FnMut(WaitSetAttachmentId<S>) -> CallbackProgression,
 {
     loop {
-        match waitset.wait_and_process(&mut f)? {
-            WaitSetRunResult::Interrupt => {
-                if after_interrupt() {
-                    return Ok(WaitSetRunResult::TerminationRequest);
-                }
-            }
+        if after_interrupt() {
+            return Ok(WaitSetRunResult::TerminationRequest);
+        }
+        match waitset.wait_and_process_once(&mut f)? {
+            // The signal is looked at on the next round.
+            WaitSetRunResult::Interrupt | WaitSetRunResult::AllEventsHandled => {}
             other => return Ok(other),
         }
     }

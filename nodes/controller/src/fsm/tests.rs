@@ -649,7 +649,10 @@ fn a_masked_prey_is_approached_where_unmasked_it_stops_the_robot_and_the_standof
     let c = rig.step(prey, &scan);
     assert_eq!(c.state, FSM_APPROACH, "{c:?}");
     assert!(c.linear_mps > 0.0, "{c:?}");
-    assert!(c.nearest_obstacle_m.is_infinite() || c.nearest_obstacle_m > 5.0, "{c:?}");
+    assert!(
+        c.nearest_obstacle_m.is_infinite() || c.nearest_obstacle_m > 5.0,
+        "{c:?}"
+    );
 
     // Nearer than the standoff it is an obstacle again.
     let mut rig = Rig::new(masked.clone());
