@@ -21,6 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod control;
+pub mod layout;
 pub mod names;
 pub mod payload;
 pub mod qos;

@@ -12,6 +12,10 @@ pub struct TopicQos {
     pub max_subscribers: usize,
     /// Writers at once (two, so a restarted stage can come up while the old one is cleaned).
     pub max_publishers: usize,
+    /// Most iceoryx2 nodes that may hold the service at once ([`MAX_IOX2_NODES`]).
+    pub max_nodes: usize,
+    /// Newest wins: a full subscriber buffer drops its oldest sample, nothing ever blocks.
+    pub safe_overflow: bool,
     /// Largest number of events a batch holds (slices only; 0 for fixed-size payloads).
     pub max_slice_len: usize,
 }
@@ -22,6 +26,8 @@ pub const STAGE_QOS: TopicQos = TopicQos {
     subscriber_max_buffer: 32,
     max_subscribers: 8,
     max_publishers: 2,
+    max_nodes: MAX_IOX2_NODES,
+    safe_overflow: true,
     max_slice_len: 0,
 };
 
@@ -38,6 +44,7 @@ pub const APS_QOS: TopicQos = TopicQos {
     max_subscribers: 4,
     max_publishers: 2,
     max_slice_len: 0,
+    ..STAGE_QOS
 };
 
 /// Event credits: no history (a dead reader's last credit must not reach a new replay), room for
@@ -48,6 +55,7 @@ pub const CREDIT_QOS: TopicQos = TopicQos {
     max_subscribers: 2,
     max_publishers: 8,
     max_slice_len: 0,
+    ..STAGE_QOS
 };
 
 /// Node counters: every node of an instance publishes on one service.
@@ -57,6 +65,7 @@ pub const STATS_QOS: TopicQos = TopicQos {
     max_subscribers: 4,
     max_publishers: 32,
     max_slice_len: 0,
+    ..STAGE_QOS
 };
 
 /// Largest DVS event batch; sources split larger bursts.
@@ -68,9 +77,38 @@ pub const MAX_NODES: usize = 16;
 /// Most iceoryx2 nodes in one instance (stage nodes, the launcher, probes, control clients).
 pub const MAX_IOX2_NODES: usize = 64;
 
-/// Event id: a sample was published.
+/// Event id: a sample was published. A publisher notifies the topic's event service with it after
+/// every sample it sends.
 pub const EVENT_SAMPLE: usize = 1;
 /// Event id: a notifier was dropped (its stage stopped cleanly).
 pub const EVENT_NOTIFIER_DROPPED: usize = 2;
 /// Event id: a notifier's process died.
 pub const EVENT_NOTIFIER_DEAD: usize = 3;
+
+/// Settings of the event service that shares each topic's name: publishers notify it after each
+/// sample ([`EVENT_SAMPLE`]), readers sleep on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EventQos {
+    /// Most iceoryx2 nodes that may hold the service at once.
+    pub max_nodes: usize,
+    /// Most listeners (readers) at once.
+    pub max_listeners: usize,
+    /// Most notifiers (writers) at once.
+    pub max_notifiers: usize,
+    /// Largest event id in use.
+    pub event_id_max_value: usize,
+    /// The event a listener gets when a notifier is dropped.
+    pub notifier_dropped_event: usize,
+    /// The event a listener gets when a notifier's process died.
+    pub notifier_dead_event: usize,
+}
+
+/// The event service of every topic.
+pub const EVENT_QOS: EventQos = EventQos {
+    max_nodes: MAX_IOX2_NODES,
+    max_listeners: 16,
+    max_notifiers: 16,
+    event_id_max_value: 255,
+    notifier_dropped_event: EVENT_NOTIFIER_DROPPED,
+    notifier_dead_event: EVENT_NOTIFIER_DEAD,
+};

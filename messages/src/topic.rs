@@ -19,8 +19,8 @@
 use core::marker::PhantomData;
 
 use iceoryx2::prelude::ZeroCopySend;
-use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
 
+use crate::layout::type_name_of;
 use crate::{
     ApsFrame, ChaseSummary, CnnInput, CnnOutput, ControllerState, DvsEvent, EventBatchHeader,
     EventCredit, GroundTruth, NodeStats, PreyPosition, TopicQos, WorldState, APS_QOS, CREDIT_QOS,
@@ -75,12 +75,6 @@ pub struct TopicInfo {
     pub header_type: Option<&'static str>,
     /// The settings.
     pub qos: TopicQos,
-}
-
-fn type_name_of<T: ZeroCopySend>() -> String {
-    TypeDetail::new::<T>(TypeVariant::FixedSize)
-        .type_name()
-        .to_string()
 }
 
 impl<T: ZeroCopySend, H> Topic<T, H> {

@@ -10,7 +10,7 @@ use predator_messages::{
     fixed_text, text_of, ControlReply, NodeStats, COMMAND_RESTART, COMMAND_STATUS, COMMAND_STOP,
     NODE_RUNNING, STATS_QOS,
 };
-use predator_runtime::Instance;
+use predator_runtime::{Instance, TopicServices};
 
 use super::chase_feed::ChaseFeed;
 use crate::cleanup;
@@ -90,6 +90,9 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
     }
 
     let node = instance.create_node::<ipc::Service>("launcher")?;
+    // Every topic's services exist, with their settings, before the first node starts: a node
+    // in any language that opens one with other settings cannot create it with them.
+    let services = TopicServices::create_all(&node, &instance)?;
     let control = ControlServer::create(&node, &instance)?;
     let stats = stats_subscriber(&node, &instance)?;
     // A simulated run is scored: the launcher reads the world and the pipeline's outputs.
@@ -175,6 +178,7 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
     drop(waitset);
     drop(launcher);
     drop(control);
+    drop(services);
     drop(node);
     let leftovers = cleanup::finish(&instance)?;
     if !leftovers.is_empty() {

@@ -69,6 +69,7 @@ pub mod logging;
 mod params;
 mod payload;
 mod ports;
+pub mod services;
 pub mod signals;
 mod stage;
 pub mod stats;
@@ -78,5 +79,6 @@ pub use instance::{validate_instance_name, validate_node_name, Instance, NameErr
 pub use params::{Bounds, CheckedParamsError, ParamError, Relation, StageParams};
 pub use payload::Payload;
 pub use ports::{EventInput, EventOutput, Input, Output, PortId, Wakeable};
-pub use stage::{open_stats, parse_params, with_qos, EventTopic, Flow, StageNode, Stop, Wake};
+pub use services::{with_qos, EventTopic, TopicServices};
+pub use stage::{open_stats, parse_params, Flow, StageNode, Stop, Wake};
 pub use stats::Counters;

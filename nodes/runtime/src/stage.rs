@@ -7,24 +7,19 @@ use std::time::Duration;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::prelude::{ipc, CallbackProgression, EventId, Node, WaitSetBuilder, WaitSetGuard};
+use iceoryx2::prelude::{ipc, CallbackProgression, Node, WaitSetBuilder, WaitSetGuard};
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use predator_messages::topic::{self, Topic};
-use predator_messages::{
-    env, fixed_text, DvsEvent, EventBatchHeader, NodeStats, Stamp, TopicQos, EVENT_NOTIFIER_DEAD,
-    EVENT_NOTIFIER_DROPPED, MAX_IOX2_NODES,
-};
+use predator_messages::{env, fixed_text, NodeStats, Stamp};
 
 use crate::ports::{consume_events, PortId, Wakeable};
+use crate::services::{EventPubSub, EventTopic, PubSub};
 use crate::stats::Counters;
 use crate::{
     clock, EventInput, EventOutput, Input, Instance, Output, Payload, RuntimeError, StageParams,
 };
-
-/// The DVS event batch topic type.
-pub type EventTopic = Topic<[DvsEvent], EventBatchHeader>;
 
 /// How often a node publishes its counters and cleans up after dead nodes.
 pub const HOUSEKEEPING_PERIOD: Duration = Duration::from_secs(1);
@@ -70,41 +65,12 @@ pub enum Stop {
     Finished,
 }
 
-/// A publish-subscribe service of this runtime.
-type PubSub<S, T, H> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, H>;
-/// The DVS event batch service.
-type EventPubSub<S> = PubSub<S, [DvsEvent], EventBatchHeader>;
-
-/// Applies a topic's QoS to a publish-subscribe builder: every participant of a topic, creator
-/// or opener, asks for the same, so opening can never fail on a mismatch.
-pub fn with_qos<P, H, S>(
-    builder: iceoryx2::service::builder::publish_subscribe::Builder<P, H, S>,
-    q: &TopicQos,
-) -> iceoryx2::service::builder::publish_subscribe::Builder<P, H, S>
-where
-    P: core::fmt::Debug + ?Sized + iceoryx2::prelude::ZeroCopySend + iceoryx2::prelude::IceoryxSend,
-    H: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
-    S: Service,
-{
-    builder
-        .history_size(q.history)
-        .subscriber_max_buffer_size(q.subscriber_max_buffer)
-        .max_subscribers(q.max_subscribers)
-        .max_publishers(q.max_publishers)
-        .max_nodes(MAX_IOX2_NODES)
-        .enable_safe_overflow(true)
-}
-
 /// Opens (or creates) the instance's node-counters service.
 pub fn open_stats<S: Service>(
     node: &Node<S>,
     instance: &Instance,
 ) -> Result<PubSub<S, NodeStats, ()>, RuntimeError> {
-    let name = instance.service_name(topic::NODE_STATS.name)?;
-    let builder = node.service_builder(&name).publish_subscribe::<NodeStats>();
-    with_qos(builder, &topic::NODE_STATS.qos)
-        .open_or_create()
-        .map_err(|e| RuntimeError::iox("open", name.as_str(), e))
+    crate::services::open_topic(node, instance, topic::NODE_STATS)
 }
 
 /// A stage's iceoryx2 node with its counters.
@@ -180,14 +146,7 @@ impl<S: Service> StageNode<S> {
 
     fn event_service(&self, full: &str) -> Result<EventFactory<S>, RuntimeError> {
         let name = self.instance.service_name_full(full)?;
-        self.node
-            .service_builder(&name)
-            .event()
-            .notifier_dropped_event(EventId::new(EVENT_NOTIFIER_DROPPED))
-            .notifier_dead_event(EventId::new(EVENT_NOTIFIER_DEAD))
-            .max_nodes(MAX_IOX2_NODES)
-            .open_or_create()
-            .map_err(|e| RuntimeError::iox("open event service", full, e))
+        crate::services::open_event_service(&self.node, &name)
     }
 
     fn notifier(&self, full: &str) -> Result<Notifier<S>, RuntimeError> {
@@ -208,27 +167,13 @@ impl<S: Service> StageNode<S> {
         &self,
         topic: Topic<T>,
     ) -> Result<(String, PubSub<S, T, ()>), RuntimeError> {
-        let name = self.instance.service_name(topic.name)?;
-        let full = name.as_str().to_string();
-        let builder = self.node.service_builder(&name).publish_subscribe::<T>();
-        let service = with_qos(builder, &topic.qos)
-            .open_or_create()
-            .map_err(|e| RuntimeError::iox("open", &full, e))?;
-        Ok((full, service))
+        let service = crate::services::open_topic(&self.node, &self.instance, topic)?;
+        Ok((self.instance.service_name(topic.name)?.as_str().to_string(), service))
     }
 
     fn events_service(&self, topic: EventTopic) -> Result<(String, EventPubSub<S>), RuntimeError> {
-        let name = self.instance.service_name(topic.name)?;
-        let full = name.as_str().to_string();
-        let builder = self
-            .node
-            .service_builder(&name)
-            .publish_subscribe::<[DvsEvent]>()
-            .user_header::<EventBatchHeader>();
-        let service = with_qos(builder, &topic.qos)
-            .open_or_create()
-            .map_err(|e| RuntimeError::iox("open", &full, e))?;
-        Ok((full, service))
+        let service = crate::services::open_event_topic(&self.node, &self.instance, topic)?;
+        Ok((self.instance.service_name(topic.name)?.as_str().to_string(), service))
     }
 
     /// Opens (or creates) `topic` for publishing messages of type `T`.
@@ -454,7 +399,7 @@ pub fn parse_params<P: StageParams>(stage: &'static str, json: &str) -> Result<P
 #[cfg(test)]
 mod tests {
     use super::*;
-    use predator_messages::{CnnInput, STAGE_QOS};
+    use predator_messages::{CnnInput, DvsEvent, EventBatchHeader, STAGE_QOS};
 
     const ONE: Topic<CnnInput> = Topic::new("t/one", STAGE_QOS);
     const QUIET: Topic<CnnInput> = Topic::new("t/quiet", STAGE_QOS);
