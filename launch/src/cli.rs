@@ -4,7 +4,7 @@
 use clap::{Parser, Subcommand};
 
 use crate::command::{
-    check, control, dataset, eval, frames, launch, model, node, probe, recording, sim, stages,
+    check, codegen, control, dataset, eval, frames, launch, model, node, probe, recording, sim, stages,
     train,
 };
 
@@ -80,6 +80,10 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// List the built-in stages.
     Stages,
+    /// Write what is generated from the messages crate: `python` writes the Python kit's
+    /// payloads, topics, settings and constants (bindings/python/predator/_generated.py) and the
+    /// layout table (docs/payload-layouts.md); --check only compares.
+    Codegen(codegen::CodegenArgs),
     /// Run one built-in stage in this process: how the launcher starts its nodes (hidden from
     /// --help; it reads PREDATOR_INSTANCE, PREDATOR_NODE and PREDATOR_PARAMS).
     #[command(hide = true)]
@@ -104,6 +108,7 @@ impl Command {
             Self::Train(args) => train::run(&args),
             Self::Eval(args) => eval::run(&args),
             Self::Stages => stages::run(),
+            Self::Codegen(args) => codegen::run(&args),
             Self::Node(args) => node::run(&args),
         }
     }

@@ -6,12 +6,14 @@
 //! - [`control`]: the launcher's request-response channel (status, restart, stop).
 //! - [`probe`]: how samples are shown (text, JSON, terminal images).
 //! - [`stages`]: the stages built into the binary.
+//! - [`codegen`]: the Python kit's generated module and the layout table, from `messages/`.
 //! - [`command`]: one module per subcommand, each with its flags; [`cli`]: the list of them.
 #![warn(missing_docs)]
 
 pub mod chase;
 pub mod cleanup;
 pub mod cli;
+pub mod codegen;
 pub mod command;
 pub mod config;
 pub mod control;

@@ -6,6 +6,7 @@ use predator_runtime::Instance;
 
 pub mod chase_feed;
 pub mod check;
+pub mod codegen;
 pub mod control;
 pub mod dataset;
 pub mod eval;
