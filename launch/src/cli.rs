@@ -4,8 +4,8 @@
 use clap::{Parser, Subcommand};
 
 use crate::command::{
-    check, codegen, control, dataset, eval, frames, launch, model, node, probe, recording, sim, stages,
-    train,
+    check, codegen, control, dataset, eval, frames, launch, model, node, probe, recording, sim,
+    stages, train,
 };
 
 /// predator: a robot that chases another robot with an event camera.

@@ -352,9 +352,7 @@ mod tests {
     #[test]
     fn every_layout_accounts_for_each_byte_but_padding() {
         for layout in all() {
-            layout
-                .gaps_are_padding()
-                .unwrap_or_else(|e| panic!("{e}"));
+            layout.gaps_are_padding().unwrap_or_else(|e| panic!("{e}"));
         }
     }
 

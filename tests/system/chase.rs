@@ -22,7 +22,7 @@ use crate::harness::*;
 /// A DDS domain for one test: tests in this process and other test processes stay apart, and
 /// away from domain 0, where a developer's own ROS 2 nodes live.
 ///
-/// 120..=199 (4 slots per process), apart from the ROS 2 link test's 100..=119 and the chase
+/// 120..=199 (4 slots per process; the Python tests take the fourth), apart from the ROS 2 link test's 100..=119 and the chase
 /// bench's 200..=229.
 fn private_domain(slot: u16) -> u16 {
     120 + (std::process::id() % 20) as u16 * 4 + slot

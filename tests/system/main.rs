@@ -11,6 +11,7 @@ mod config_errors;
 mod control;
 mod isolation;
 mod pipeline;
+mod python;
 mod recordings;
 mod signals;
 mod supervision;

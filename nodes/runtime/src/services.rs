@@ -217,8 +217,11 @@ mod tests {
         open_with_defaults(&foreign, &second).unwrap();
         let stage = second.create_node::<ipc::Service>("stage").unwrap();
         let ps = open_topic(&stage, &second, topic::CNN_OUTPUT).unwrap();
-        let ev = open_event_service(&stage, &second.service_name(topic::CNN_OUTPUT.name).unwrap())
-            .unwrap();
+        let ev = open_event_service(
+            &stage,
+            &second.service_name(topic::CNN_OUTPUT.name).unwrap(),
+        )
+        .unwrap();
         assert!(ps.publisher_builder().create().is_ok());
         assert!(ev.listener_builder().create().is_ok());
     }

@@ -168,12 +168,18 @@ impl<S: Service> StageNode<S> {
         topic: Topic<T>,
     ) -> Result<(String, PubSub<S, T, ()>), RuntimeError> {
         let service = crate::services::open_topic(&self.node, &self.instance, topic)?;
-        Ok((self.instance.service_name(topic.name)?.as_str().to_string(), service))
+        Ok((
+            self.instance.service_name(topic.name)?.as_str().to_string(),
+            service,
+        ))
     }
 
     fn events_service(&self, topic: EventTopic) -> Result<(String, EventPubSub<S>), RuntimeError> {
         let service = crate::services::open_event_topic(&self.node, &self.instance, topic)?;
-        Ok((self.instance.service_name(topic.name)?.as_str().to_string(), service))
+        Ok((
+            self.instance.service_name(topic.name)?.as_str().to_string(),
+            service,
+        ))
     }
 
     /// Opens (or creates) `topic` for publishing messages of type `T`.
