@@ -161,3 +161,61 @@ fn a_python_stage_outside_a_running_instance_fails_to_open_and_says_why() {
     assert!(!out.status.success());
     assert!(err.contains("is the launcher of instance"), "{err}");
 }
+
+fn signal(child: &std::process::Child, signal: rustix::process::Signal) {
+    rustix::process::kill_process(rustix::process::Pid::from_child(child), signal).unwrap();
+}
+
+fn process_state(pid: u32) -> Option<char> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    stat.split(") ").nth(1)?.chars().next()
+}
+
+#[test]
+fn a_python_stage_stops_on_sigterm_alone_and_exits_cleanly() {
+    use rustix::process::Signal;
+    let Some(python) = kit_python() else { return };
+    let s = Scratch::new("pysig");
+    let config = format!("name = \"unused\"\n{EXTRACTOR}");
+    let mut launch = Launch::start(&s.write("launch.toml", &config), &s.name, &[]);
+    launch.wait_running(&["extractor"]);
+    // Started by hand with the launcher's environment, so this test sees its exit status.
+    let mut stage = Command::new(&python)
+        .arg(repo().join("examples/python/inferencer.py"))
+        .env("PYTHONPATH", repo().join("bindings/python"))
+        .env(predator_messages::env::INSTANCE, &s.name)
+        .env(predator_messages::env::NODE, "handmade")
+        .env(predator_messages::env::PARAMS, "{\"rate_hz\": 200}")
+        .env(
+            predator_messages::env::IOX2_PREFIX,
+            predator_messages::iceoryx2_prefix(&s.name),
+        )
+        .spawn()
+        .unwrap();
+    let outputs = Stream::start(&s.name, "cnn/output");
+    outputs.next();
+    for other in [Signal::CONT, Signal::USR1, Signal::USR2, Signal::URG] {
+        signal(&stage, other);
+    }
+    // Ctrl-Z suspends it as any program; SIGCONT resumes it.
+    signal(&stage, Signal::TSTP);
+    wait_for("the stage to be suspended", || {
+        (process_state(stage.id()) == Some('T')).then_some(())
+    });
+    signal(&stage, Signal::CONT);
+    let before = outputs.next()["seq"].as_u64().unwrap();
+    let after = (0..5)
+        .map(|_| outputs.next()["seq"].as_u64().unwrap())
+        .last();
+    assert!(after > Some(before));
+    assert!(
+        stage.try_wait().unwrap().is_none(),
+        "a signal other than SIGINT/SIGTERM stopped it"
+    );
+
+    signal(&stage, Signal::TERM);
+    let exit = wait_for("the stage to exit on SIGTERM", || stage.try_wait().unwrap());
+    assert!(exit.success(), "{exit:?}");
+    drop(outputs);
+    stop_and_check_nothing_is_left(launch, &s.name);
+}
