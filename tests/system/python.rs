@@ -65,15 +65,25 @@ fn stop_and_check_nothing_is_left(launch: Launch, name: &str) {
 }
 
 #[test]
-fn a_foreign_process_opening_with_iceoryx2_defaults_before_the_rust_stages_cannot_break_them() {
+fn a_python_inferencer_and_a_foreign_process_with_iceoryx2_defaults_opening_first_cannot_break_the_rust_stages(
+) {
     let Some(python) = kit_python() else { return };
     let s = Scratch::new("pyfirst");
     let ready = s.dir.join("READY");
     let exe = env!("CARGO_BIN_EXE_predator");
-    // The extractor starts only once the foreign process holds cnn/output: it opens second.
+    // The extractor starts only once the foreign process holds cnn/output and the Python
+    // inferencer publishes its counters (its ports are open): the Rust stage opens last.
+    let wrapper = s.write(
+        "extractor.sh",
+        &format!(
+            "while [ ! -e {r} ] || ! {exe} status --json --name {n} | grep -q '\"has_stats\":true'; do sleep 0.05; done\nexec {exe} node extractor\n",
+            r = ready.display(),
+            n = s.name
+        ),
+    );
     let extractor = format!(
-        "[nodes.extractor]\ncommand = [\"sh\", \"-c\", \"while [ ! -e {r} ]; do sleep 0.02; done; exec {exe} node extractor\"]\nrestart = {{ policy = \"on-failure\", max = 5, window_s = 60, backoff_ms = 50 }}\n",
-        r = ready.display()
+        "[nodes.extractor]\ncommand = [\"sh\", {:?}]\nrestart = {{ policy = \"on-failure\", max = 5, window_s = 60, backoff_ms = 50 }}\n",
+        wrapper.display().to_string()
     );
     let config = format!(
         "name = \"unused\"\nstop_timeout_ms = 5000\n{}{}{extractor}",
