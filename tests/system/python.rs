@@ -214,10 +214,11 @@ fn a_python_stage_stops_on_sigterm_alone_and_exits_cleanly() {
     });
     signal(&stage, Signal::CONT);
     let before = outputs.next()["seq"].as_u64().unwrap();
-    let after = (0..5)
-        .map(|_| outputs.next()["seq"].as_u64().unwrap())
-        .last();
-    assert!(after > Some(before));
+    let mut after = before;
+    for _ in 0..5 {
+        after = outputs.next()["seq"].as_u64().unwrap();
+    }
+    assert!(after > before, "it publishes after the signals");
     assert!(
         stage.try_wait().unwrap().is_none(),
         "a signal other than SIGINT/SIGTERM stopped it"
