@@ -286,10 +286,14 @@ class Stage:
         try:
             service = builder.open()
         except Exception as e:  # the bindings' open errors share no base class
-            raise StageError(
-                f"cannot open the {what} service `{name}` ({e!r}): is the launcher of instance "
-                f"`{self.instance}` running, with the file prefix of this process?"
-            ) from None
+            hint = (
+                f"is the launcher of instance `{self.instance}` running, with the file prefix "
+                "of this process?"
+                if "DoesNotExist" in repr(e)
+                else "it exists with other settings or types: is this kit generated from the "
+                "messages/ of the running predator?"
+            )
+            raise StageError(f"cannot open the {what} service `{name}` ({e!r}): {hint}") from None
         self._services.append(service)
         return service
 
@@ -358,6 +362,7 @@ class Stage:
         `Input.drain`) or `period_s` elapses (then calls `on_tick`); publishes the counters
         every second. Returns "signal" on SIGINT/SIGTERM, "stopped" after `stop()`."""
         inputs = inputs or {}
+        self._stop = False
         waitset = (
             iox2.WaitSetBuilder.new()
             .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
