@@ -184,8 +184,11 @@ class Output:
 class Input:
     """Receives a topic's samples and counts them (seq gaps count as dropped)."""
 
-    def __init__(self, stage: "Stage", topic: g.Topic, subscriber, listener) -> None:
+    def __init__(
+        self, stage: "Stage", topic: g.Topic, subscriber, listener, deadline_s: Optional[float]
+    ) -> None:
         self.topic = topic
+        self.deadline_s = deadline_s
         self._stage = stage
         self._subscriber = subscriber
         self.listener = listener
@@ -318,16 +321,20 @@ class Stage:
         self._ports.append(port)
         return port
 
-    def input(self, topic: g.Topic, buffer: Optional[int] = None) -> Input:
+    def input(
+        self, topic: g.Topic, buffer: Optional[int] = None, deadline_s: Optional[float] = None
+    ) -> Input:
         """Opens `topic` for reading, with a buffer of `buffer` samples (the topic's largest
-        when None; newest wins when it is full)."""
+        when None; newest wins when it is full). An input silent for `deadline_s` seconds is
+        counted stale and reported to `run`'s `on_stale` (None: never)."""
         subscriber = (
             self._open_pubsub(topic)
             .subscriber_builder()
             .buffer_size(buffer or topic.qos.subscriber_max_buffer)
             .create()
         )
-        port = Input(self, topic, subscriber, self._open_event(topic).listener_builder().create())
+        listener = self._open_event(topic).listener_builder().create()
+        port = Input(self, topic, subscriber, listener, deadline_s)
         self._ports.append(port)
         return port
 
@@ -357,9 +364,11 @@ class Stage:
         inputs: Optional[Dict[Input, Callable]] = None,
         period_s: Optional[float] = None,
         on_tick: Optional[Callable[[], None]] = None,
+        on_stale: Optional[Callable[[Input], None]] = None,
     ) -> str:
         """Sleeps until an input has samples (then drains it into its handler, see
-        `Input.drain`) or `period_s` elapses (then calls `on_tick`); publishes the counters
+        `Input.drain`), an input misses its deadline (then counts it stale and calls
+        `on_stale(input)`) or `period_s` elapses (then calls `on_tick`); publishes the counters
         every second. Returns "signal" on SIGINT/SIGTERM, "stopped" after `stop()`."""
         inputs = inputs or {}
         self._stop = False
@@ -368,7 +377,7 @@ class Stage:
             .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
             .create(iox2.ServiceType.Ipc)
         )
-        guards = [(waitset.attach_notification(i.listener), i, h) for i, h in inputs.items()]
+        guards = [(self._attach(waitset, i), i, h) for i, h in inputs.items()]
         housekeeping = waitset.attach_interval(iox2.Duration.from_secs_f64(HOUSEKEEPING_PERIOD_S))
         tick = waitset.attach_interval(iox2.Duration.from_secs_f64(period_s)) if period_s else None
         with _Signals() as signals:
@@ -380,6 +389,10 @@ class Stage:
                         if id.has_event_from(guard):
                             port.consume_events()
                             port.drain(handler)
+                        elif id.has_missed_deadline(guard):
+                            self._counters.stale += 1
+                            if on_stale is not None:
+                                on_stale(port)
                     if tick is not None and on_tick is not None and id.has_event_from(tick):
                         on_tick()
                     if id.has_event_from(housekeeping):
@@ -393,6 +406,12 @@ class Stage:
         waitset.delete()
         self.publish_stats()
         return "signal" if signals.caught else "stopped"
+
+    @staticmethod
+    def _attach(waitset, port: Input):
+        if port.deadline_s is None:
+            return waitset.attach_notification(port.listener)
+        return waitset.attach_deadline(port.listener, iox2.Duration.from_secs_f64(port.deadline_s))
 
     def close(self) -> None:
         """Releases every port, service and the node (readers see a clean stop)."""

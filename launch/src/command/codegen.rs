@@ -52,6 +52,9 @@ pub fn run(args: &CodegenArgs) -> anyhow::Result<()> {
             stale.join(", ")
         );
     }
+    if args.check {
+        println!("generated files are up to date");
+    }
     Ok(())
 }
 
