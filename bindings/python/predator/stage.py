@@ -206,7 +206,8 @@ class Input:
     def drain(self, handler: Callable, limit: int = 64) -> int:
         """Hands each waiting sample, oldest first, to `handler` (the message, or the header and
         the events for a slice topic); at most `limit` of them. A message is valid only during
-        the call: copy it (`type(m).from_buffer_copy(m)`) to keep it. Returns how many."""
+        the call: copy it (`type(m).from_buffer_copy(m)`) to keep it. Stops early after
+        `Stage.stop()`. Returns how many."""
         n = 0
         while n < limit:
             sample = self._subscriber.receive()
@@ -226,6 +227,8 @@ class Input:
             finally:
                 sample.delete()
             n += 1
+            if self._stage._stop:
+                break
         return n
 
     def close(self) -> None:
