@@ -9,6 +9,9 @@
 //!
 //! Each topic's name, payload type and QoS are one typed constant in [`topic`] (and one row of
 //! [`topic::ALL`] for tools that handle any topic).
+//! [`qos`] holds every setting of the topics' services (publish-subscribe and event), which the
+//! launcher, the runtime and the generated Python kit all use; [`layout`] describes each
+//! payload's memory layout, computed from the Rust types, for code generators and the docs.
 //!
 //! Enumerations are carried as plain integers with named constants (and `from_u8` decoders),
 //! never as Rust enums: a malformed or foreign message must not be able to put an invalid
