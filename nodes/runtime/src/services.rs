@@ -176,63 +176,55 @@ mod tests {
         assert_eq!(held, table);
     }
 
-    /// What a foreign process does that knows nothing of the settings: iceoryx2's defaults.
+    /// What a foreign process does that knows nothing of the settings: it opens (or creates)
+    /// cnn/output and its event service with iceoryx2's defaults, and holds them.
     fn open_with_defaults(
         node: &Node<ipc::Service>,
         instance: &Instance,
-    ) -> Result<(), RuntimeError> {
-        let name = instance.service_name(topic::CNN_OUTPUT.name)?;
+    ) -> (
+        PubSub<ipc::Service, CnnOutput, ()>,
+        EventFactory<ipc::Service>,
+    ) {
+        let name = instance.service_name(topic::CNN_OUTPUT.name).unwrap();
         let ps = node
             .service_builder(&name)
             .publish_subscribe::<CnnOutput>()
             .open_or_create()
-            .map_err(|e| RuntimeError::iox("open", name.as_str(), e))?;
+            .unwrap();
         let ev = node
             .service_builder(&name)
             .event()
             .open_or_create()
-            .map_err(|e| RuntimeError::iox("open event service", name.as_str(), e))?;
-        drop((ps, ev));
-        Ok(())
+            .unwrap();
+        (ps, ev)
     }
 
     #[test]
     fn a_foreign_process_with_iceoryx2_defaults_cannot_break_a_stage_once_the_services_exist() {
         // Without the launcher's services, the first to open creates: with the defaults, the
-        // stage that comes later cannot open with the topic's settings.
+        // stage that comes later cannot open either service with the topic's settings.
         let first = instance("b");
         let foreign = first.create_node::<ipc::Service>("foreign").unwrap();
-        let name = first.service_name(topic::CNN_OUTPUT.name).unwrap();
-        let ps = node_defaults_pubsub(&foreign, &name);
+        let held = open_with_defaults(&foreign, &first);
         let stage = first.create_node::<ipc::Service>("stage").unwrap();
+        let name = first.service_name(topic::CNN_OUTPUT.name).unwrap();
         let err = open_topic(&stage, &first, topic::CNN_OUTPUT).err().unwrap();
         assert!(err.to_string().contains("DoesNotSupport"), "{err}");
-        drop(ps);
+        let err = open_event_service(&stage, &name).err().unwrap();
+        assert!(err.to_string().contains("DoesNotSupport"), "{err}");
+        drop(held);
 
         // With them, the foreign process opens what exists, and the stage opens it too.
         let second = instance("c");
         let launcher = second.create_node::<ipc::Service>("launcher").unwrap();
         let _services = TopicServices::create_all(&launcher, &second).unwrap();
         let foreign = second.create_node::<ipc::Service>("foreign").unwrap();
-        open_with_defaults(&foreign, &second).unwrap();
+        let _held = open_with_defaults(&foreign, &second);
         let stage = second.create_node::<ipc::Service>("stage").unwrap();
+        let name = second.service_name(topic::CNN_OUTPUT.name).unwrap();
         let ps = open_topic(&stage, &second, topic::CNN_OUTPUT).unwrap();
-        let ev = open_event_service(
-            &stage,
-            &second.service_name(topic::CNN_OUTPUT.name).unwrap(),
-        )
-        .unwrap();
+        let ev = open_event_service(&stage, &name).unwrap();
         assert!(ps.publisher_builder().create().is_ok());
         assert!(ev.listener_builder().create().is_ok());
-    }
-
-    fn node_defaults_pubsub(
-        node: &Node<ipc::Service>,
-        name: &ServiceName,
-    ) -> PubSub<ipc::Service, CnnOutput, ()> {
-        node.service_builder(name)
-            .publish_subscribe::<CnnOutput>()
-            .open_or_create()
-            .unwrap()
     }
 }
