@@ -12,6 +12,7 @@ mod config_errors;
 mod control;
 mod isolation;
 mod pipeline;
+mod python;
 mod recordings;
 mod recordings_cut;
 mod signals;
