@@ -340,3 +340,54 @@ pub fn run(args: &ChaseArgs) -> anyhow::Result<()> {
     println!("  fsm           {}", share.join(", "));
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(sets: &[&str], duration: f64) -> ChaseArgs {
+        ChaseArgs {
+            config: PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../config/sim-oracle.toml"
+            )),
+            duration,
+            seed: Some(2),
+            sets: sets
+                .iter()
+                .map(|s| Overrides::parse_set(s).unwrap())
+                .collect(),
+            render_hz: 50.0,
+            json: true,
+            trace: false,
+        }
+    }
+
+    #[test]
+    fn the_shipped_oracle_config_catches_a_slow_evasive_prey_offline_and_the_same_way_twice() {
+        let a = args(&["nodes.world.params.prey_speed_mps=0.5"], 40.0);
+        let first = chase(&a, false).unwrap();
+        assert!(first.captures >= 1, "{first:?}");
+        assert!(first.distance_m > 5.0, "{first:?}");
+        let again = chase(&a, false).unwrap();
+        assert_eq!(first.time_to_capture_s, again.time_to_capture_s);
+    }
+
+    #[test]
+    fn a_config_without_a_world_is_refused_by_name() {
+        let dir = std::env::temp_dir().join(format!("predator-simchase-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = dir.join("plain.toml");
+        std::fs::write(
+            &config,
+            "name = \"plain\"\n[nodes.sensor]\nstage = \"sensor\"\n[nodes.sensor.params]\nsource = \"synthetic\"\n",
+        )
+        .unwrap();
+        let mut a = args(&[], 1.0);
+        a.seed = None;
+        a.config = config;
+        let e = chase(&a, false).unwrap_err();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(format!("{e:#}").contains("no `world` node"), "{e:#}");
+    }
+}
