@@ -25,6 +25,19 @@ pub struct Entry {
     pub robot_links: Vec<crate::ros_domain::RobotLink>,
 }
 
+impl Entry {
+    /// What the shared-robot rule needs of each of `entries`.
+    pub fn links_of(entries: &[Entry]) -> Vec<crate::ros_domain::RunningLinks<'_>> {
+        entries
+            .iter()
+            .map(|e| crate::ros_domain::RunningLinks {
+                instance: &e.name,
+                links: &e.robot_links,
+            })
+            .collect()
+    }
+}
+
 /// The folder of the records: `$XDG_RUNTIME_DIR/predator`, else `/tmp/predator-<uid>`.
 pub fn dir() -> PathBuf {
     match std::env::var_os("XDG_RUNTIME_DIR") {

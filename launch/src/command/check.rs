@@ -47,13 +47,7 @@ pub fn run(args: &CheckArgs) -> anyhow::Result<()> {
     }
     // What the launcher would refuse now, while these instances run (not a fault of the file).
     let running = crate::registry::running();
-    let others: Vec<ros_domain::RunningLinks<'_>> = running
-        .iter()
-        .map(|e| ros_domain::RunningLinks {
-            instance: &e.name,
-            links: &e.robot_links,
-        })
-        .collect();
+    let others = crate::registry::Entry::links_of(&running);
     if let Err(e) = ros_domain::check_shared_robots(
         &name,
         &args.config.display().to_string(),

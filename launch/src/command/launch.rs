@@ -152,13 +152,7 @@ fn supervise(
     };
     // Checked and recorded under the registry's lock: of two launches at once, one is refused.
     let _registration = registry::register_checked(&entry, |running| {
-        let others: Vec<ros_domain::RunningLinks<'_>> = running
-            .iter()
-            .map(|e| ros_domain::RunningLinks {
-                instance: &e.name,
-                links: &e.robot_links,
-            })
-            .collect();
+        let others = registry::Entry::links_of(running);
         ros_domain::check_shared_robots(
             &name,
             &opts.config.display().to_string(),
