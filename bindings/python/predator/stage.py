@@ -438,8 +438,11 @@ class Stage:
 class _Signals:
     """SIGINT and SIGTERM stop the wait loop: their handlers note the signal and write to a
     pipe the wait set sleeps on (so a signal that comes just before the wait still wakes it).
-    SIGUSR1 and SIGUSR2 are taken and ignored, as a Rust stage does; other signals keep their
-    default action (SIGCONT resumes, SIGTSTP suspends)."""
+    SIGUSR1 and SIGUSR2 are taken and ignored, as a Rust stage does. SIGTSTP suspends the
+    process with SIGSTOP, as a Rust stage does: the kernel discards SIGTSTP's default action in
+    a process group without a parent in the session (a stage started by a daemon, or under
+    nohup), but nobody can discard SIGSTOP. Other signals keep their default action (SIGCONT
+    resumes)."""
 
     STOP = (signal.SIGINT, signal.SIGTERM)
     IGNORED = (signal.SIGUSR1, signal.SIGUSR2)
@@ -452,7 +455,12 @@ class _Signals:
         self._old_fd = signal.set_wakeup_fd(self._write, warn_on_full_buffer=False)
         self._old = {s: signal.signal(s, self._caught) for s in self.STOP}
         self._old.update({s: signal.signal(s, lambda *_: None) for s in self.IGNORED})
+        self._old[signal.SIGTSTP] = signal.signal(signal.SIGTSTP, self._suspend)
         return self
+
+    @staticmethod
+    def _suspend(_signum: int, _frame) -> None:
+        os.kill(os.getpid(), signal.SIGSTOP)
 
     def _caught(self, signum: int, _frame) -> None:
         self.caught = signum

@@ -49,8 +49,9 @@ pub struct ProbeArgs {
     /// Draw images (CNN inputs) in the terminal.
     #[arg(long)]
     pub show: bool,
-    /// Wait this long for the service to appear (a known topic: an unknown one is an error at
-    /// once). While it waits, and while nothing publishes, the probe says so once on stderr.
+    /// Wait this long for a publisher of the topic (a known topic: an unknown one is an error at
+    /// once); then it is an error. While it waits, the probe says so once on stderr, and for
+    /// whom.
     #[arg(long, value_name = "SECONDS", value_parser = super::seconds, default_value = "10")]
     pub wait: Duration,
     /// When listing: measure rates over this many seconds.
@@ -248,9 +249,37 @@ struct Waiting<'a> {
     topic: &'a str,
     instance: &'a Instance,
     said: bool,
+    /// When `--wait` runs out.
+    deadline: Instant,
+    wait: Duration,
 }
 
 impl Waiting<'_> {
+    /// Waits until `publishers()` is above 0: the launcher creates every service before its
+    /// nodes start, so a service is no sign that anybody publishes. An error once `--wait` ran
+    /// out; `Ok(false)` on SIGINT/SIGTERM.
+    fn for_publisher(
+        &mut self,
+        node: &Node<ipc::Service>,
+        publishers: impl Fn() -> usize,
+    ) -> anyhow::Result<bool> {
+        while publishers() == 0 {
+            self.say(Silence::NoPublisher);
+            if Instant::now() >= self.deadline {
+                bail!(
+                    "nothing publishes `{}` in instance `{}` after {:.1} s",
+                    self.topic,
+                    self.instance.name(),
+                    self.wait.as_secs_f64()
+                );
+            }
+            if !predator_runtime::signals::node_wait(node, Duration::from_millis(20)) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
     fn say(&mut self, why: Silence) {
         if self.said {
             return;
@@ -313,6 +342,8 @@ pub fn echo(instance: &Instance, service: &str, opts: &ProbeArgs) -> anyhow::Res
         topic: &topic,
         instance,
         said: false,
+        deadline,
+        wait: opts.wait,
     };
     let type_name = loop {
         if let Some(found) = services(instance)?.into_iter().find(|f| f.name == name) {
@@ -486,8 +517,8 @@ fn echo_fixed<T: Payload + Describe>(
         .publish_subscribe::<T>()
         .open()
         .map_err(|e| anyhow!("cannot open {name}: {e:?}"))?;
-    if service.dynamic_config().number_of_publishers() == 0 {
-        waiting.say(Silence::NoPublisher);
+    if !waiting.for_publisher(node, || service.dynamic_config().number_of_publishers())? {
+        return Ok(());
     }
     let buffer = service
         .static_config()
@@ -524,8 +555,8 @@ fn echo_events(
         .user_header::<EventBatchHeader>()
         .open()
         .map_err(|e| anyhow!("cannot open {name}: {e:?}"))?;
-    if service.dynamic_config().number_of_publishers() == 0 {
-        waiting.say(Silence::NoPublisher);
+    if !waiting.for_publisher(node, || service.dynamic_config().number_of_publishers())? {
+        return Ok(());
     }
     let buffer = service
         .static_config()
