@@ -192,12 +192,17 @@ impl LaunchConfig {
     /// instance runs as (`--name` or the config's).
     pub fn apply_ros_domain(&mut self, instance: &str) {
         if let Some(domain) = self.ros_domain.domain_of(instance) {
-            for node in &mut self.nodes {
-                node.env.insert(
-                    crate::ros_domain::ROS_DOMAIN_ID_VAR.to_string(),
-                    domain.to_string(),
-                );
-            }
+            self.set_ros_domain(domain);
+        }
+    }
+
+    /// Gives every node DDS domain `domain` (as `ROS_DOMAIN_ID`): the one the launcher chose.
+    pub fn set_ros_domain(&mut self, domain: u16) {
+        for node in &mut self.nodes {
+            node.env.insert(
+                crate::ros_domain::ROS_DOMAIN_ID_VAR.to_string(),
+                domain.to_string(),
+            );
         }
     }
 }

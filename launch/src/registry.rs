@@ -57,16 +57,13 @@ pub fn register(entry: &Entry) -> anyhow::Result<Registration> {
     Ok(Registration { path })
 }
 
-/// Records `entry` if `check` passes on the running instances (other than `entry`'s own name),
-/// holding the registry's lock from the check to the record, so that of two launchers starting
-/// at once the second sees the first.
-pub fn register_checked<E>(
-    entry: &Entry,
-    check: impl FnOnce(&[Entry]) -> Result<(), E>,
-) -> anyhow::Result<Registration>
-where
-    E: std::error::Error + Send + Sync + 'static,
-{
+/// Records the entry `make` builds from the running instances (other than `name` itself), if it
+/// builds one, holding the registry's lock from the look to the record, so that of two launchers
+/// starting at once the second sees the first.
+pub fn register_checked(
+    name: &str,
+    make: impl FnOnce(&[Entry]) -> anyhow::Result<Entry>,
+) -> anyhow::Result<(Registration, Entry)> {
     let dir = dir();
     std::fs::create_dir_all(&dir)?;
     let lock = std::fs::OpenOptions::new()
@@ -75,14 +72,11 @@ where
         .write(true)
         .open(lock_path(&dir))?;
     lock.lock()?;
-    let others: Vec<Entry> = running()
-        .into_iter()
-        .filter(|e| e.name != entry.name)
-        .collect();
-    check(&others)?;
-    let registration = register(entry)?;
+    let others: Vec<Entry> = running().into_iter().filter(|e| e.name != name).collect();
+    let entry = make(&others)?;
+    let registration = register(&entry)?;
     lock.unlock()?;
-    Ok(registration)
+    Ok((registration, entry))
 }
 
 /// The registry's lock file, beside its folder (`/tmp/predator-1000.lock`), so that nothing

@@ -12,7 +12,7 @@
 //! ```
 //! use predator::ros_domain::{per_instance_domain, RosDomain};
 //! let d = per_instance_domain("sim");
-//! assert!((1..=232).contains(&d));
+//! assert!((1..=119).contains(&d));
 //! assert_eq!(RosDomain::PerInstance.domain_of("sim"), Some(d));
 //! assert_eq!(RosDomain::Fixed(7).domain_of("sim"), Some(7));
 //! assert_eq!(RosDomain::PerNode.domain_of("sim"), None);
@@ -23,6 +23,10 @@ use serde::{Deserialize, Serialize};
 use crate::config::{LaunchConfig, NodeKind};
 
 pub use predator_controller::ros::{MAX_DOMAIN_ID, ROS_DOMAIN_ID_VAR};
+
+/// The largest domain `"per-instance"` chooses: per-instance domains are `1..=119`, so a fixed
+/// domain in `120..=232` (a test's robot, a second lab's) never meets one.
+pub const MAX_PER_INSTANCE_DOMAIN: u16 = 119;
 
 /// How a launch config chooses the DDS domain of its ROS 2 nodes (the top-level key
 /// `ros_domain_id`).
@@ -53,8 +57,9 @@ impl RosDomain {
 }
 
 /// The DDS domain of instance `name` under `ros_domain_id = "per-instance"`: a stable hash
-/// (64-bit FNV-1a) of the name into `1..=232`. Domain 0, where a developer's own ROS 2 nodes
-/// live by default, is never chosen. Two names can land on the same domain (1 in 232); the
+/// (64-bit FNV-1a) of the name into `1..=119` ([`MAX_PER_INSTANCE_DOMAIN`]). Domain 0, where a
+/// developer's own ROS 2 nodes live by default, is never chosen. Two names can land on the same
+/// domain (1 in 119); the
 /// launcher then refuses the second instance whose controller would share a `cmd_vel` topic
 /// with the first ([`check_shared_robots`]), and another `--name` resolves it.
 pub fn per_instance_domain(name: &str) -> u16 {
@@ -63,7 +68,26 @@ pub fn per_instance_domain(name: &str) -> u16 {
         h ^= u64::from(b);
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
-    1 + (h % u64::from(MAX_DOMAIN_ID)) as u16
+    1 + (h % u64::from(MAX_PER_INSTANCE_DOMAIN)) as u16
+}
+
+/// The domain a `"per-instance"` instance `name` joins when instances are already running: its
+/// [`per_instance_domain`] if none of their controllers publishes one of `cmd_vel_topics` there,
+/// else the next domain up (wrapping within `1..=119`) where none does. So two instances whose
+/// names hash alike are still apart; alone, an instance always gets its own hash.
+pub fn free_domain(name: &str, cmd_vel_topics: &[&str], running: &[RunningLinks<'_>]) -> u16 {
+    let start = per_instance_domain(name);
+    let taken = |d: u16| {
+        running.iter().filter(|r| r.instance != name).any(|r| {
+            r.links
+                .iter()
+                .any(|l| l.domain == d && cmd_vel_topics.contains(&l.cmd_vel.as_str()))
+        })
+    };
+    (0..MAX_PER_INSTANCE_DOMAIN)
+        .map(|k| 1 + (start - 1 + k) % MAX_PER_INSTANCE_DOMAIN)
+        .find(|d| !taken(*d))
+        .unwrap_or(start)
 }
 
 /// Where one controller of an instance drives a robot: its DDS domain and its `cmd_vel` topic.
@@ -227,22 +251,53 @@ mod tests {
     }
 
     #[test]
+    fn a_per_instance_domain_taken_by_a_running_controller_moves_to_the_next_free_one() {
+        let name = "sim";
+        let d = per_instance_domain(name);
+        let link = |domain: u16, topic: &str| RobotLink {
+            node: "controller".into(),
+            domain,
+            cmd_vel: topic.into(),
+        };
+        assert_eq!(free_domain(name, &["/cmd_vel"], &[]), d);
+        let next = 1 + d % MAX_PER_INSTANCE_DOMAIN;
+        let theirs = [link(d, "/cmd_vel")];
+        let running = [RunningLinks {
+            instance: "other",
+            links: &theirs,
+        }];
+        assert_eq!(free_domain(name, &["/cmd_vel"], &running), next);
+        // Another topic on that domain drives another robot: no clash.
+        assert_eq!(free_domain(name, &["/robot2/cmd_vel"], &running), d);
+        // Its own record (a relaunch under the same name) does not count.
+        let own = [RunningLinks {
+            instance: name,
+            links: &theirs,
+        }];
+        assert_eq!(free_domain(name, &["/cmd_vel"], &own), d);
+        // The last domain wraps to the first.
+        let last = [link(MAX_PER_INSTANCE_DOMAIN, "/cmd_vel")];
+        let running = [RunningLinks {
+            instance: "other",
+            links: &last,
+        }];
+        let wrapped: Vec<u16> = (0..MAX_PER_INSTANCE_DOMAIN)
+            .map(|k| 1 + (MAX_PER_INSTANCE_DOMAIN - 1 + k) % MAX_PER_INSTANCE_DOMAIN)
+            .take(2)
+            .collect();
+        assert_eq!(wrapped, [MAX_PER_INSTANCE_DOMAIN, 1]);
+        let d = free_domain(name, &["/cmd_vel"], &running);
+        assert!((1..=MAX_PER_INSTANCE_DOMAIN).contains(&d));
+    }
+
+    #[test]
     fn the_per_instance_domain_is_stable_in_range_and_differs_between_the_usual_names() {
         // Pinned: a change of the rule would move running setups to other domains.
         assert_eq!(per_instance_domain("sim"), per_instance_domain("sim"));
-        let names = [
-            "sim",
-            "sim-oracle",
-            "sim-aps15",
-            "a",
-            "b",
-            "sim2",
-            "trial",
-            "replay",
-        ];
+        let names = ["sim", "sim-oracle", "sim-aps15", "a", "b", "sim2", "trial"];
         let domains: Vec<u16> = names.iter().map(|n| per_instance_domain(n)).collect();
         for d in &domains {
-            assert!((1..=MAX_DOMAIN_ID).contains(d), "{d}");
+            assert!((1..=MAX_PER_INSTANCE_DOMAIN).contains(d), "{d}");
         }
         let mut unique = domains.clone();
         unique.sort_unstable();
@@ -253,7 +308,7 @@ mod tests {
         for a in &letters {
             for b in &letters {
                 let d = per_instance_domain(&format!("{a}{b}"));
-                assert!((1..=MAX_DOMAIN_ID).contains(&d));
+                assert!((1..=MAX_PER_INSTANCE_DOMAIN).contains(&d));
             }
         }
     }

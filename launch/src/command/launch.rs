@@ -94,7 +94,7 @@ pub fn run(opts: &LaunchArgs) -> anyhow::Result<()> {
 fn supervise(
     opts: &LaunchArgs,
     overrides: config::Overrides,
-    cfg: LaunchConfig,
+    mut cfg: LaunchConfig,
     name: &str,
     instance: &Instance,
 ) -> anyhow::Result<()> {
@@ -131,35 +131,48 @@ fn supervise(
     let chase = simulated
         .then(|| ChaseFeed::new(&node, instance))
         .transpose()?;
-    let robot_links = ros_domain::robot_links(
-        &cfg,
-        &name,
-        std::env::var(ros_domain::ROS_DOMAIN_ID_VAR).ok().as_deref(),
-    )?;
-    let entry = registry::Entry {
-        name: name.clone(),
-        pid: std::process::id(),
-        // Absolute, so that a probe from another folder finds the same file.
-        config: std::fs::canonicalize(&cfg.path)
-            .unwrap_or_else(|_| cfg.path.clone())
-            .display()
-            .to_string(),
-        iceoryx2_config: cfg
-            .iceoryx2_config
-            .as_ref()
-            .map(|p| p.display().to_string()),
-        robot_links,
-    };
-    // Checked and recorded under the registry's lock: of two launches at once, one is refused.
-    let _registration = registry::register_checked(&entry, |running| {
+    let launcher_domain = std::env::var(ros_domain::ROS_DOMAIN_ID_VAR).ok();
+    let config_path = std::fs::canonicalize(&cfg.path)
+        .unwrap_or_else(|_| cfg.path.clone())
+        .display()
+        .to_string();
+    // Chosen, checked and recorded under the registry's lock: of two launches at once, one is
+    // refused, or (per-instance domains) each gets a domain of its own.
+    let mut ros_domain = cfg.ros_domain.domain_of(&name);
+    let (_registration, entry) = registry::register_checked(&name, |running| {
         let others = registry::Entry::links_of(running);
+        if cfg.ros_domain == ros_domain::RosDomain::PerInstance && !cfg.share_ros_domain {
+            let wanted = ros_domain::robot_links(&cfg, &name, launcher_domain.as_deref())?;
+            let topics: Vec<&str> = wanted.iter().map(|l| l.cmd_vel.as_str()).collect();
+            let domain = ros_domain::free_domain(&name, &topics, &others);
+            if domain != ros_domain::per_instance_domain(&name) {
+                tracing::info!(
+                    domain,
+                    "the instance's own DDS domain is taken: the next free one"
+                );
+            }
+            cfg.set_ros_domain(domain);
+            ros_domain = Some(domain);
+        }
+        let robot_links = ros_domain::robot_links(&cfg, &name, launcher_domain.as_deref())?;
         ros_domain::check_shared_robots(
             &name,
             &opts.config.display().to_string(),
-            &entry.robot_links,
+            &robot_links,
             cfg.share_ros_domain,
             &others,
-        )
+        )?;
+        Ok(registry::Entry {
+            name: name.clone(),
+            pid: std::process::id(),
+            // Absolute, so that a probe from another folder finds the same file.
+            config: config_path.clone(),
+            iceoryx2_config: cfg
+                .iceoryx2_config
+                .as_ref()
+                .map(|p| p.display().to_string()),
+            robot_links,
+        })
     })?;
 
     let exe = std::env::current_exe().context("cannot find the predator binary")?;
@@ -182,7 +195,7 @@ fn supervise(
     let mut launcher = Launcher {
         sup,
         stats,
-        instance: name.clone(),
+        ros_domain,
         config: opts.config.clone(),
         overrides,
         duration: opts.duration,
@@ -249,7 +262,8 @@ enum Step {
 struct Launcher {
     sup: Supervisor,
     stats: Subscriber<ipc::Service, NodeStats, ()>,
-    instance: String,
+    /// The DDS domain chosen at launch for every node (`ros_domain_id`), kept for restarts.
+    ros_domain: Option<u16>,
     config: PathBuf,
     overrides: config::Overrides,
     duration: Option<Duration>,
@@ -272,7 +286,7 @@ impl Launcher {
                     let node_name = text_of(&request.payload().node);
                     match restart(
                         sup,
-                        &self.instance,
+                        self.ros_domain,
                         &self.config,
                         &self.overrides,
                         &node_name,
@@ -375,7 +389,7 @@ fn stats_subscriber(
 /// Rereads the config (with the run's overrides) and restarts node `name` with its new section.
 fn restart(
     sup: &mut Supervisor,
-    instance: &str,
+    ros_domain: Option<u16>,
     config_path: &Path,
     overrides: &config::Overrides,
     name: &str,
@@ -389,7 +403,10 @@ fn restart(
     })?;
     let mut cfg: LaunchConfig = config::load_with(config_path, overrides)
         .context("the config no longer checks; nothing restarted")?;
-    cfg.apply_ros_domain(instance);
+    // The domain chosen at launch: a per-instance one may have moved off its hash.
+    if let Some(domain) = ros_domain {
+        cfg.set_ros_domain(domain);
+    }
     let spec = cfg.node(name).cloned().ok_or_else(|| {
         anyhow!(
             "node `{name}` is no longer in {}; nothing restarted",
