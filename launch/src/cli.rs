@@ -4,8 +4,8 @@
 use clap::{Parser, Subcommand};
 
 use crate::command::{
-    check, codegen, control, dataset, eval, frames, launch, model, node, probe, recording, sim,
-    stages, train,
+    check, codegen, control, dataset, eval, frames, launch, model, node, probe, record, recording,
+    replay, sim, stages, train,
 };
 
 /// predator: a robot that chases another robot with an event camera.
@@ -42,6 +42,20 @@ pub enum Command {
     /// cnn/input): attach to it as a late joiner that can never slow the stage, and print each
     /// sample with its rate and latency from the origin sensor timestamp.
     Probe(probe::ProbeArgs),
+    /// Record services of a running instance (default: every predator topic it has) into one
+    /// MCAP file that Foxglove and the `mcap` tools read: each service a JSON channel with a
+    /// JSON Schema from its layout, CNN inputs and APS frames also as sensor_msgs/msg/Image, the
+    /// launch config attached. A late joiner like the probe: it never slows a stage; samples it
+    /// missed are counted per channel. Ends on Ctrl-C, SIGTERM, --duration or when the instance
+    /// stops, with a summary (--json for scripts). A recorder killed with `kill -9` leaves a file
+    /// readable up to its last chunk (chunks close every second).
+    Record(record::RecordArgs),
+    /// Republish the services of an MCAP trial (from `record`) into a running instance, paced by
+    /// the recorded times (--speed; gaps over --max-gap skipped), so a changed stage can be run
+    /// against a recorded trial: e.g. `replay trial.mcap --services cnn/input` into an instance
+    /// with a new inferencer. Each sample gets the replay's own stamp (seq from 0, host times
+    /// now, the sensor time kept); node counters and credits only when named.
+    Replay(replay::ReplayArgs),
     /// Run the accumulator offline over a recording (same code, same default parameters as the
     /// live stage) and write the CNN inputs as PNG images (one each, and grid.png), or with
     /// --json one JSON object per input per line (with the ground-truth class when a
@@ -100,6 +114,8 @@ impl Command {
             Self::Restart(args) => control::restart(&args),
             Self::Stop(args) => control::stop(&args),
             Self::Probe(args) => probe::run(&args),
+            Self::Record(args) => record::run(&args),
+            Self::Replay(args) => replay::run(&args),
             Self::Frames(args) => frames::run(&args),
             Self::Recording { command } => command.run(),
             Self::Sim { command } => command.run(),

@@ -7,6 +7,7 @@
 //! - [`probe`]: how samples are shown (text, JSON, terminal images).
 //! - [`stages`]: the stages built into the binary.
 //! - [`codegen`]: the Python kit's generated module and the layout table, from `messages/`.
+//! - [`trial`]: MCAP trials (`predator record`, `recording info`).
 //! - [`command`]: one module per subcommand, each with its flags; [`cli`]: the list of them.
 #![warn(missing_docs)]
 
@@ -27,6 +28,7 @@ pub mod restart;
 pub mod ros_domain;
 pub mod stages;
 pub mod supervisor;
+pub mod trial;
 
 /// Runs one parsed command line.
 pub fn run(cli: cli::Cli) -> anyhow::Result<()> {

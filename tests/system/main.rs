@@ -17,3 +17,4 @@ mod recordings;
 mod recordings_cut;
 mod signals;
 mod supervision;
+mod trial;

@@ -90,9 +90,11 @@ pub struct ServiceInfo {
 }
 
 /// A publish-subscribe service of the instance: its name and its stored type details.
-struct Found {
-    name: ServiceName,
-    types: MessageTypeDetails,
+pub(crate) struct Found {
+    /// The service's name.
+    pub(crate) name: ServiceName,
+    /// Its payload and user header, as its creator stored them.
+    pub(crate) types: MessageTypeDetails,
 }
 
 impl Found {
@@ -101,7 +103,8 @@ impl Found {
     }
 }
 
-fn services(instance: &Instance) -> anyhow::Result<Vec<Found>> {
+/// Every publish-subscribe service of the instance, by name.
+pub(crate) fn services(instance: &Instance) -> anyhow::Result<Vec<Found>> {
     let mut found = Vec::new();
     ipc::Service::list(instance.iox_config(), |details| {
         if let MessagingPattern::PublishSubscribe(ps) = details.static_details.messaging_pattern() {

@@ -18,7 +18,9 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Subcommand)]
 pub enum RecordingCommand {
     /// Format, camera, duration, event/frame/IMU counts, skipped items and the event rate over
-    /// time of a recording (AEDAT 2.0, 3.1 or 4.0).
+    /// time of a recording (AEDAT 2.0, 3.1 or 4.0); of an MCAP trial (`predator record`), its
+    /// channels with schemas and message counts, duration, attachments and metadata, and how far
+    /// a file cut short reads.
     Info {
         /// The recording.
         file: PathBuf,
@@ -199,17 +201,39 @@ pub fn sparkline(values: &[f64], width: usize) -> String {
 pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
     // The reader's warnings (a file cut short) go to stderr.
     predator_runtime::logging::init("recording");
-    let i = info(path)?;
-    let text = if json {
-        format!("{}\n", serde_json::to_string(&i)?)
+    let text = if is_mcap(path)? {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let i = crate::trial::info::read(&path.display().to_string(), &bytes)
+            .with_context(|| format!("{}: not a readable MCAP file", path.display()))?;
+        if json {
+            format!("{}\n", serde_json::to_string(&i)?)
+        } else {
+            crate::trial::info::text(&i)
+        }
     } else {
-        text(&i)
+        let i = info(path)?;
+        if json {
+            format!("{}\n", serde_json::to_string(&i)?)
+        } else {
+            text(&i)
+        }
     };
     match std::io::stdout().lock().write_all(text.as_bytes()) {
         // stdout closed (`| head`): done.
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         result => result.context("cannot write to stdout"),
     }
+}
+
+/// Whether the file at `path` is an MCAP trial (by its magic).
+fn is_mcap(path: &Path) -> anyhow::Result<bool> {
+    use std::io::Read;
+    let mut head = [0u8; 8];
+    let mut f =
+        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let n = f.read(&mut head).unwrap_or(0);
+    Ok(crate::trial::info::is_mcap(&head[..n]))
 }
 
 /// Events per second for people: whole numbers, or 3 decimals below 10.
