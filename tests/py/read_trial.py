@@ -55,7 +55,8 @@ def main() -> None:
             f.seek(0)
             reader = make_reader(f, decoder_factories=[decoder])
         try:
-            for schema, channel, message in reader.iter_messages():
+            # A killed file is read as a stream reads it, in file order, up to the cut.
+            for schema, channel, message in reader.iter_messages(log_time_order=not killed):
                 c = channels.setdefault(
                     channel.topic,
                     {

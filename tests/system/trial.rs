@@ -295,7 +295,7 @@ fn a_replayed_trial_feeds_a_fresh_instances_stage_the_recorded_samples_in_order(
     let mut launch = Launch::start(&cfg, &b.name, &[]);
     launch.wait_running(&["accumulator"]);
     let seen = b.dir.join("b.mcap");
-    let mut rec = recorder(&b.name, &seen, &["dvs/events", "cnn/input"]);
+    let rec = recorder(&b.name, &seen, &["dvs/events", "cnn/input"]);
     let out = run_ok(&[
         "replay",
         trial.to_str().unwrap(),
@@ -309,21 +309,12 @@ fn a_replayed_trial_feeds_a_fresh_instances_stage_the_recorded_samples_in_order(
         summary["published"]["dvs/events"].as_u64().unwrap(),
         original.len() as u64
     );
-    // The accumulator made CNN inputs of the replayed events: wait for them in the recording.
+    // The accumulator made CNN inputs of the replayed events: wait until it has made its last.
     let pid = rustix::process::Pid::from_child(&rec);
     wait_for("the accumulator's CNN inputs from the replay", || {
-        let out = run(&[
-            "probe",
-            "cnn/input",
-            "--json",
-            "--count",
-            "1",
-            "--duration",
-            "1",
-            "--name",
-            &b.name,
-        ]);
-        (out.status.success() && !out.stdout.is_empty()).then_some(())
+        let s = status(&b.name)?;
+        let n = node(&s, "accumulator")?;
+        (n["samples_out"].as_u64()? > 0 && n["out_rate_hz"].as_f64()? == 0.0).then_some(())
     });
     rustix::process::kill_process(pid, rustix::process::Signal::INT).unwrap();
     let out = rec.wait_with_output().unwrap();

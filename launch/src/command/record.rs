@@ -235,42 +235,7 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
     let start = Instant::now();
     let mut last_look = Instant::now();
     let ended_by = loop {
-        for r in &recorded {
-            // At most a buffer's worth per round, so one busy service cannot starve the others.
-            for _ in 0..r.buffer {
-                let Some(sample) = r
-                    .subscriber
-                    .receive()
-                    .map_err(|e| anyhow!("receive on {}: {e:?}", r.topic))?
-                else {
-                    break;
-                };
-                let payload = sample.payload();
-                // SAFETY: `CustomPayloadMarker` is a one-byte `#[repr(C)]` wrapper of `u8`
-                // (iceoryx2 asserts its size), so the slice is `len` bytes of the sample, which
-                // lives in shared memory as long as `sample`.
-                let payload = unsafe {
-                    std::slice::from_raw_parts(payload.as_ptr().cast::<u8>(), payload.len())
-                };
-                // SAFETY: the user header's slot is `header_size` bytes, laid out by the
-                // service's stored type details, and lives as long as `sample`.
-                let header = unsafe {
-                    std::slice::from_raw_parts(
-                        (sample.user_header() as *const CustomHeaderMarker).cast::<u8>(),
-                        r.header_size,
-                    )
-                };
-                let s = Sample {
-                    publisher: sample.origin().value(),
-                    received_ns: clock::now_host_ns(),
-                    header,
-                    payload,
-                };
-                writer
-                    .record(r.index, s)
-                    .with_context(|| format!("{out}: cannot write {}", r.topic))?;
-            }
-        }
+        drain(&recorded, &mut writer, &out)?;
         writer
             .tick(clock::now_host_ns())
             .with_context(|| format!("{out}: cannot flush"))?;
@@ -302,6 +267,8 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
             break "signal";
         }
     };
+    // What arrived during the last wait.
+    drain(&recorded, &mut writer, &out)?;
     if progress {
         eprintln!();
     }
@@ -325,6 +292,50 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
         channels,
         not_recorded,
     ))
+}
+
+/// Writes every sample waiting on each service (at most a buffer's worth per service, so one busy
+/// service cannot starve the others).
+fn drain<W: std::io::Write + std::io::Seek>(
+    recorded: &[Recorded],
+    writer: &mut TrialWriter<W>,
+    out: &str,
+) -> anyhow::Result<()> {
+    for r in recorded {
+        for _ in 0..r.buffer {
+            let Some(sample) = r
+                .subscriber
+                .receive()
+                .map_err(|e| anyhow!("receive on {}: {e:?}", r.topic))?
+            else {
+                break;
+            };
+            let payload = sample.payload();
+            // SAFETY: `CustomPayloadMarker` is a one-byte `#[repr(C)]` wrapper of `u8`
+            // (iceoryx2 asserts its size), so the slice is `len` bytes of the sample, which
+            // lives in shared memory as long as `sample`.
+            let payload =
+                unsafe { std::slice::from_raw_parts(payload.as_ptr().cast::<u8>(), payload.len()) };
+            // SAFETY: the user header's slot is `header_size` bytes, laid out by the service's
+            // stored type details, and lives as long as `sample`.
+            let header = unsafe {
+                std::slice::from_raw_parts(
+                    (sample.user_header() as *const CustomHeaderMarker).cast::<u8>(),
+                    r.header_size,
+                )
+            };
+            let s = Sample {
+                publisher: sample.origin().value(),
+                received_ns: clock::now_host_ns(),
+                header,
+                payload,
+            };
+            writer
+                .record(r.index, s)
+                .with_context(|| format!("{out}: cannot write {}", r.topic))?;
+        }
+    }
+    Ok(())
 }
 
 /// Writes the launcher's node states and the launch config's text when they changed.
