@@ -70,12 +70,15 @@ fn running(instance: &Instance) -> bool {
         .any(|e| e.name == instance.name())
 }
 
+/// A subscriber to any service, reading its samples as bytes.
+type RawSubscriber = Subscriber<ipc::Service, [CustomPayloadMarker], CustomHeaderMarker>;
+
 /// One recorded service.
 struct Recorded {
     topic: String,
     index: usize,
     header_size: usize,
-    subscriber: Subscriber<ipc::Service, [CustomPayloadMarker], CustomHeaderMarker>,
+    subscriber: RawSubscriber,
     buffer: usize,
 }
 
@@ -83,10 +86,7 @@ struct Recorded {
 fn subscribe(
     node: &iceoryx2::prelude::Node<ipc::Service>,
     found: &super::probe::Found,
-) -> anyhow::Result<(
-    Subscriber<ipc::Service, [CustomPayloadMarker], CustomHeaderMarker>,
-    usize,
-)> {
+) -> anyhow::Result<(RawSubscriber, usize)> {
     // SAFETY: the type details are the service's own, as its creator stored them, so the ports
     // agree with the memory layout in the shared segment; the recorder only reads the samples'
     // bytes (see `bytes_of`), never as a Rust type.

@@ -160,11 +160,7 @@ fn open_port(
 
 /// Publishes one sample of `header` and `payload` bytes.
 fn publish(port: &mut Port, topic: &str, header: &[u8], payload: &[u8]) -> anyhow::Result<()> {
-    let elements = if port.element_size == 0 {
-        0
-    } else {
-        payload.len() / port.element_size
-    };
+    let elements = payload.len().checked_div(port.element_size).unwrap_or(0);
     let slice_len = if matches!(port.json.shape, crate::trial::json::Shape::Slice { .. }) {
         elements
     } else {

@@ -502,7 +502,7 @@ impl TopicJson {
                     return Err(short(head, header.len()));
                 }
                 let size = element.size();
-                if size == 0 || payload.len() % size != 0 {
+                if size == 0 || !payload.len().is_multiple_of(size) {
                     return Err(JsonError::Ragged {
                         type_name: self.type_name.clone(),
                         size,
