@@ -201,7 +201,7 @@ pub fn sparkline(values: &[f64], width: usize) -> String {
 pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
     // The reader's warnings (a file cut short) go to stderr.
     predator_runtime::logging::init("recording");
-    let text = if is_mcap(path)? {
+    let text = if is_mcap(path) {
         let bytes =
             std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
         let i = crate::trial::info::read(&path.display().to_string(), &bytes)
@@ -226,14 +226,15 @@ pub fn print_info(path: &Path, json: bool) -> anyhow::Result<()> {
     }
 }
 
-/// Whether the file at `path` is an MCAP trial (by its magic).
-fn is_mcap(path: &Path) -> anyhow::Result<bool> {
+/// Whether the file at `path` is an MCAP trial (by its magic); a file that cannot be read is
+/// left to the recording reader, which says why.
+fn is_mcap(path: &Path) -> bool {
     use std::io::Read;
     let mut head = [0u8; 8];
-    let mut f =
-        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-    let n = f.read(&mut head).unwrap_or(0);
-    Ok(crate::trial::info::is_mcap(&head[..n]))
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .unwrap_or(0);
+    crate::trial::info::is_mcap(&head[..n])
 }
 
 /// Events per second for people: whole numbers, or 3 decimals below 10.
