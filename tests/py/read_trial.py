@@ -1,10 +1,11 @@
 """Reads an MCAP trial of `predator record` with the `mcap` and `mcap-ros2-support` packages
 (readers independent of predator's) and prints what it holds as one JSON object.
 
-usage: read_trial.py FILE [--killed]
+usage: read_trial.py FILE [--killed] [--counts]
 
 --killed reads a file whose recorder was killed (no summary, no footer): record by record up to
-the first one that is not whole, as any streaming reader does.
+the first one that is not whole, as any streaming reader does. --counts only counts the messages
+of each channel (no decoding), for a quick look at a growing file.
 """
 
 import hashlib
@@ -28,6 +29,7 @@ def digest(value: dict) -> str:
 def main() -> None:
     path = sys.argv[1]
     killed = "--killed" in sys.argv[2:]
+    counts_only = "--counts" in sys.argv[2:]
     channels = {}
     images = []
     cnn_json = []
@@ -72,6 +74,8 @@ def main() -> None:
                 c["count"] += 1
                 c["seqs"].append(message.sequence)
                 c["log_times"].append(message.log_time)
+                if counts_only:
+                    continue
                 if channel.message_encoding == "json":
                     value = json.loads(message.data)
                     c["digests"].append(digest(value))

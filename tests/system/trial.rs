@@ -14,13 +14,15 @@ fn reader() -> Option<PathBuf> {
     peer_python("import mcap, mcap_ros2.decoder", PACKAGES)
 }
 
-/// `tests/py/read_trial.py FILE [--killed]`: what the independent reader found, or its error.
+/// `tests/py/read_trial.py FILE [--killed --counts]`: what the independent reader found, or its
+/// error. A killed file is only counted (decoding a growing file could take longer than it
+/// grows).
 fn try_read_trial(python: &Path, file: &Path, killed: bool) -> Result<Value, String> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/py/read_trial.py");
     let mut c = std::process::Command::new(python);
     c.arg(script).arg(file);
     if killed {
-        c.arg("--killed");
+        c.args(["--killed", "--counts"]);
     }
     let out = c.output().unwrap();
     if !out.status.success() {

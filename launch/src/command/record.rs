@@ -9,6 +9,8 @@
 use std::collections::BTreeMap;
 use std::io::{BufWriter, IsTerminal};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context};
@@ -25,7 +27,9 @@ use crate::trial::launcher::{
     config_schema, nodes_of, nodes_schema, LauncherLog, CONFIG_TOPIC, NODES_TOPIC,
 };
 use crate::trial::summary::{select, NotRecorded, RecordSummary};
-use crate::trial::writer::{LogChannel, Sample, TrialOptions, TrialWriter, METADATA_NAME};
+use crate::trial::writer::{
+    ChannelSummary, LogChannel, Sample, TrialOptions, TrialWriter, METADATA_NAME,
+};
 
 /// The flags of `predator record`.
 #[derive(Debug, clap::Args)]
@@ -182,9 +186,8 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
         writer.add_log(NODES_TOPIC, &nodes_schema())?,
         writer.add_log(CONFIG_TOPIC, &config_schema())?,
     );
-    let mut launcher = LauncherLog::default();
-    poll_launcher(instance, &mut writer, &mut launcher, logs)
-        .with_context(|| format!("{out}: cannot write the launcher's state"))?;
+    let (jobs, queue) = mpsc::sync_channel::<Job>(QUEUE);
+    let watcher = Watcher::start(instance, jobs.clone(), logs);
 
     let mut recorded = Vec::new();
     let mut not_recorded = Vec::new();
@@ -232,13 +235,17 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
         names.join(", ")
     );
     let progress = !args.json && std::io::stderr().is_terminal();
+    let writing = {
+        let out = out.clone();
+        std::thread::spawn(move || write_jobs(writer, &queue, &out))
+    };
     let start = Instant::now();
     let mut last_look = Instant::now();
+    let mut taken = 0u64;
     let ended_by = loop {
-        drain(&recorded, &mut writer, &out)?;
-        writer
-            .tick(clock::now_host_ns())
-            .with_context(|| format!("{out}: cannot flush"))?;
+        if !drain(&recorded, &jobs, &mut taken)? {
+            break "the writer failed";
+        }
         if args.duration.is_some_and(|d| start.elapsed() >= d) {
             break "duration";
         }
@@ -247,18 +254,9 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
             if !running(instance) {
                 break "instance stopped";
             }
-            poll_launcher(instance, &mut writer, &mut launcher, logs)
-                .with_context(|| format!("{out}: cannot write the launcher's state"))?;
             if progress {
-                let c = writer.channels();
-                let messages: u64 = c.iter().map(|c| c.counts.messages).sum();
-                let drops: u64 = c
-                    .iter()
-                    .filter(|c| c.encoding == "json")
-                    .map(|c| c.counts.drops)
-                    .sum();
                 eprint!(
-                    "\rrecording {:.0} s: {messages} messages, {drops} dropped ",
+                    "\rrecording {:.0} s: {taken} samples ",
                     start.elapsed().as_secs_f64()
                 );
             }
@@ -268,15 +266,17 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
         }
     };
     // What arrived during the last wait.
-    drain(&recorded, &mut writer, &out)?;
+    drain(&recorded, &jobs, &mut taken)?;
+    watcher.stop();
+    drop(jobs);
     if progress {
         eprintln!();
     }
     let seconds = start.elapsed().as_secs_f64();
     drop(recorded);
-    let (channels, stream) = writer
-        .finish()
-        .with_context(|| format!("{out}: cannot finish the MCAP file"))?;
+    let (channels, stream) = writing
+        .join()
+        .map_err(|_| anyhow!("{out}: the writer thread panicked"))??;
     let file = stream
         .into_inner()
         .map_err(|e| anyhow!("{out}: cannot write: {}", e.error()))?;
@@ -294,13 +294,83 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
     ))
 }
 
-/// Writes every sample waiting on each service (at most a buffer's worth per service, so one busy
-/// service cannot starve the others).
-fn drain<W: std::io::Write + std::io::Seek>(
-    recorded: &[Recorded],
-    writer: &mut TrialWriter<W>,
+/// Samples waiting for the writer thread, at most: a writer that falls further behind loses the
+/// newest, which show as gaps in their publisher's `seq` (counted drops), as a full reader buffer
+/// would.
+const QUEUE: usize = 8192;
+
+/// What the writer thread writes.
+enum Job {
+    /// A sample of the recorded service `index`.
+    Sample {
+        index: usize,
+        publisher: u128,
+        received_ns: u64,
+        header: Vec<u8>,
+        payload: Vec<u8>,
+    },
+    /// A message of a launcher channel.
+    Log {
+        channel: LogChannel,
+        now_ns: u64,
+        data: Vec<u8>,
+    },
+}
+
+/// The writer thread: encodes and writes every job until the senders are gone, then finishes the
+/// file. Encoding and compressing apart from the thread that takes the samples keeps the
+/// recorder's buffers drained while a chunk is compressed.
+fn write_jobs(
+    mut writer: TrialWriter<BufWriter<std::fs::File>>,
+    queue: &mpsc::Receiver<Job>,
     out: &str,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<(Vec<ChannelSummary>, BufWriter<std::fs::File>)> {
+    loop {
+        match queue.recv_timeout(Duration::from_millis(100)) {
+            Ok(Job::Sample {
+                index,
+                publisher,
+                received_ns,
+                header,
+                payload,
+            }) => {
+                let s = Sample {
+                    publisher,
+                    received_ns,
+                    header: &header,
+                    payload: &payload,
+                };
+                writer
+                    .record(index, s)
+                    .with_context(|| format!("{out}: cannot write a sample"))?;
+            }
+            Ok(Job::Log {
+                channel,
+                now_ns,
+                data,
+            }) => writer
+                .log(channel, now_ns, &data)
+                .with_context(|| format!("{out}: cannot write the launcher's state"))?,
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        writer
+            .tick(clock::now_host_ns())
+            .with_context(|| format!("{out}: cannot flush"))?;
+    }
+    writer
+        .finish()
+        .with_context(|| format!("{out}: cannot finish the MCAP file"))
+}
+
+/// Takes every sample waiting on each service (at most a buffer's worth per service, so one busy
+/// service cannot starve the others) and queues a copy for the writer thread. False when the
+/// writer thread is gone (it failed: joining it says why).
+fn drain(
+    recorded: &[Recorded],
+    jobs: &mpsc::SyncSender<Job>,
+    taken: &mut u64,
+) -> anyhow::Result<bool> {
     for r in recorded {
         for _ in 0..r.buffer {
             let Some(sample) = r
@@ -324,46 +394,102 @@ fn drain<W: std::io::Write + std::io::Seek>(
                     r.header_size,
                 )
             };
-            let s = Sample {
+            let job = Job::Sample {
+                index: r.index,
                 publisher: sample.origin().value(),
                 received_ns: clock::now_host_ns(),
-                header,
-                payload,
+                header: header.to_vec(),
+                payload: payload.to_vec(),
             };
-            writer
-                .record(r.index, s)
-                .with_context(|| format!("{out}: cannot write {}", r.topic))?;
-        }
-    }
-    Ok(())
-}
-
-/// Writes the launcher's node states and the launch config's text when they changed.
-fn poll_launcher<W: std::io::Write + std::io::Seek>(
-    instance: &Instance,
-    writer: &mut TrialWriter<W>,
-    log: &mut LauncherLog,
-    (nodes, config): (LogChannel, LogChannel),
-) -> anyhow::Result<()> {
-    let now = clock::now_host_ns();
-    let request = ControlRequest {
-        command: COMMAND_STATUS,
-        ..ControlRequest::default()
-    };
-    // A launcher busy for longer than this is asked again in a second.
-    if let Ok(reply) = crate::control::call(instance, request, Duration::from_millis(250)) {
-        if reply.ok == 1 {
-            if let Some(m) = log.nodes(nodes_of(&reply)) {
-                writer.log(nodes, now, &m)?;
+            *taken += 1;
+            match jobs.try_send(job) {
+                Ok(()) | Err(mpsc::TrySendError::Full(_)) => {}
+                Err(mpsc::TrySendError::Disconnected(_)) => return Ok(false),
             }
         }
     }
-    if let Some((_, path, bytes)) = launch_config(instance) {
-        if let Some(m) = log.config(&path, String::from_utf8_lossy(&bytes).into_owned()) {
-            writer.log(config, now, &m)?;
+    Ok(true)
+}
+
+/// A thread that asks the launcher for its nodes' states and reads the launch config about once
+/// a second, so that a launcher slow to answer never keeps the recorder from its buffers.
+struct Watcher {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Watcher {
+    fn start(
+        instance: &Instance,
+        jobs: mpsc::SyncSender<Job>,
+        (nodes, config): (LogChannel, LogChannel),
+    ) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let name = instance.name().to_string();
+        let base = instance.base_config().map(PathBuf::from);
+        let stopped = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            let Ok(instance) = Instance::new(&name, base.as_deref()) else {
+                return;
+            };
+            let mut log = LauncherLog::default();
+            let request = ControlRequest {
+                command: COMMAND_STATUS,
+                ..ControlRequest::default()
+            };
+            while !stopped.load(Ordering::Relaxed) {
+                let now = clock::now_host_ns();
+                // A launcher that does not answer is asked again a second later.
+                if let Ok(reply) = crate::control::call(&instance, request, Duration::from_secs(2))
+                {
+                    if let Some(m) = (reply.ok == 1)
+                        .then(|| log.nodes(nodes_of(&reply)))
+                        .flatten()
+                    {
+                        let job = Job::Log {
+                            channel: nodes,
+                            now_ns: now,
+                            data: m,
+                        };
+                        if jobs.send(job).is_err() {
+                            return;
+                        }
+                    }
+                }
+                if let Some((_, path, bytes)) = launch_config(&instance) {
+                    let text = String::from_utf8_lossy(&bytes).into_owned();
+                    if let Some(m) = log.config(&path, text) {
+                        let job = Job::Log {
+                            channel: config,
+                            now_ns: now,
+                            data: m,
+                        };
+                        if jobs.send(job).is_err() {
+                            return;
+                        }
+                    }
+                }
+                for _ in 0..10 {
+                    if stopped.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(100));
+                }
+            }
+        });
+        Self {
+            stop,
+            thread: Some(thread),
         }
     }
-    Ok(())
+
+    /// Stops the thread and waits for it (at most one status request).
+    fn stop(mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 /// `CLOCK_REALTIME` minus `CLOCK_MONOTONIC` now (ns), to turn the file's times into dates.
