@@ -3,7 +3,9 @@
 //! A late joiner like the probe, so it can never slow a stage: it opens each service as its
 //! creator stored it (any payload, no QoS asked), with the service's own buffer; a publisher
 //! overwrites the oldest sample of a reader that falls behind, and what the recorder lost that
-//! way shows as gaps in the publisher's `seq`, counted per channel. The file's contents are
+//! way shows as gaps in the publisher's `seq`, counted per channel. The main thread only takes
+//! samples and queues copies; a writer thread encodes and compresses them, and a third asks the
+//! launcher for its nodes' states, so neither slows the draining. The file's contents are
 //! [`crate::trial`]'s.
 
 use std::collections::BTreeMap;
