@@ -1,0 +1,503 @@
+//! `predator record`: record services of a running instance into an MCAP trial.
+//!
+//! A late joiner like the probe, so it can never slow a stage: it opens each service as its
+//! creator stored it (any payload, no QoS asked), with the service's own buffer; a publisher
+//! overwrites the oldest sample of a reader that falls behind, and what the recorder lost that
+//! way shows as gaps in the publisher's `seq`, counted per channel. The main thread only takes
+//! samples and queues copies; a writer thread encodes and compresses them, and a third asks the
+//! launcher for its nodes' states, so neither slows the draining. The file's contents are
+//! [`crate::trial`]'s.
+
+use std::collections::BTreeMap;
+use std::io::{BufWriter, IsTerminal};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, bail, Context};
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::ipc;
+use iceoryx2::service::marker::{CustomHeaderMarker, CustomPayloadMarker};
+use iceoryx2::service::port_factory::PortFactory as _;
+use iceoryx2::service::static_config::message_type_details::TypeVariant;
+use predator_messages::{topic_of, ControlRequest, COMMAND_STATUS};
+use predator_runtime::{clock, Instance};
+
+use crate::trial::json::TopicJson;
+use crate::trial::launcher::{
+    config_schema, nodes_of, nodes_schema, LauncherLog, CONFIG_TOPIC, NODES_TOPIC,
+};
+use crate::trial::summary::{select, NotRecorded, RecordSummary};
+use crate::trial::writer::{
+    ChannelSummary, LogChannel, Sample, TrialOptions, TrialWriter, METADATA_NAME,
+};
+
+/// The flags of `predator record`.
+#[derive(Debug, clap::Args)]
+pub struct RecordArgs {
+    /// Services to record, by topic (dvs/events, cnn/input, ...); default: every predator topic
+    /// the instance has.
+    pub services: Vec<String>,
+    /// The MCAP file to write (replaced if it exists).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Instance name (default: the only running instance).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Stop after this many seconds (default: on Ctrl-C, SIGTERM, or when the instance stops).
+    #[arg(long, value_name = "SECONDS", value_parser = super::seconds)]
+    pub duration: Option<Duration>,
+    /// The summary as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `predator record`.
+pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
+    predator_runtime::logging::init("record");
+    let instance = super::instance(args.name.as_deref())?;
+    let result = record(&instance, args);
+    if !running(&instance) {
+        crate::cleanup::finish(&instance)?;
+    }
+    let summary = result?;
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        print!("{}", summary.text());
+    }
+    Ok(())
+}
+
+fn running(instance: &Instance) -> bool {
+    crate::registry::running()
+        .iter()
+        .any(|e| e.name == instance.name())
+}
+
+/// A subscriber to any service, reading its samples as bytes.
+type RawSubscriber = Subscriber<ipc::Service, [CustomPayloadMarker], CustomHeaderMarker>;
+
+/// One recorded service.
+struct Recorded {
+    topic: String,
+    index: usize,
+    header_size: usize,
+    subscriber: RawSubscriber,
+    buffer: usize,
+}
+
+/// Opens the service `found` as its creator stored it, for any payload.
+fn subscribe(
+    node: &iceoryx2::prelude::Node<ipc::Service>,
+    found: &super::probe::Found,
+) -> anyhow::Result<(RawSubscriber, usize)> {
+    // SAFETY: the type details are the service's own, as its creator stored them, so the ports
+    // agree with the memory layout in the shared segment; the recorder only reads the samples'
+    // bytes (see `bytes_of`), never as a Rust type.
+    let builder = unsafe {
+        node.service_builder(&found.name)
+            .publish_subscribe::<[CustomPayloadMarker]>()
+            .user_header::<CustomHeaderMarker>()
+            .__internal_set_payload_type_details(&found.types.payload)
+            .__internal_set_user_header_type_details(&found.types.user_header)
+    };
+    let service = builder.open().map_err(|e| anyhow!("cannot open: {e:?}"))?;
+    let buffer = service.static_config().subscriber_max_buffer_size();
+    let subscriber = service
+        .subscriber_builder()
+        .buffer_size(buffer)
+        .create()
+        .map_err(|e| anyhow!("cannot subscribe: {e:?}"))?;
+    Ok((subscriber, buffer))
+}
+
+/// The launch config of the running instance, to attach: its file name and text.
+fn launch_config(instance: &Instance) -> Option<(String, String, Vec<u8>)> {
+    let entry = crate::registry::running()
+        .into_iter()
+        .find(|e| e.name == instance.name())?;
+    let path = PathBuf::from(&entry.config);
+    let bytes = std::fs::read(&path).ok()?;
+    let name = path.file_name()?.to_string_lossy().into_owned();
+    Some((name, entry.config, bytes))
+}
+
+fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummary> {
+    let found = super::probe::services(instance)?;
+    let topics: Vec<String> = found
+        .iter()
+        .filter_map(|f| topic_of(instance.name(), f.name.as_str()).map(str::to_string))
+        .collect();
+    let asked: Vec<String> = args
+        .services
+        .iter()
+        .map(|s| topic_of(instance.name(), s).unwrap_or(s).to_string())
+        .collect();
+    let known: Vec<&str> = predator_messages::topic::ALL
+        .iter()
+        .map(|t| t.name)
+        .collect();
+    let wanted = select(&asked, &topics, &known).map_err(|missing| {
+        anyhow!(
+            "instance `{}` has no service {} (its services: {})",
+            instance.name(),
+            missing.join(", "),
+            if topics.is_empty() {
+                "none".to_string()
+            } else {
+                topics.join(", ")
+            }
+        )
+    })?;
+    if wanted.is_empty() {
+        bail!(
+            "instance `{}` has none of predator's services to record",
+            instance.name()
+        );
+    }
+    let node = instance.create_node::<ipc::Service>(&format!("record-{}", std::process::id()))?;
+    let out = args.out.display().to_string();
+    let file = std::fs::File::create(&args.out).with_context(|| format!("cannot create {out}"))?;
+    let mut writer = TrialWriter::new(
+        BufWriter::with_capacity(1 << 20, file),
+        TrialOptions::default(),
+    )
+    .with_context(|| format!("{out}: cannot start the MCAP file"))?;
+    let started_ns = clock::now_host_ns();
+    let mut metadata = BTreeMap::from([
+        ("instance".to_string(), instance.name().to_string()),
+        ("clock".to_string(), "CLOCK_MONOTONIC".to_string()),
+        (
+            "realtime_minus_monotonic_ns".to_string(),
+            realtime_minus_monotonic_ns(started_ns).to_string(),
+        ),
+        ("services".to_string(), wanted.join(",")),
+    ]);
+    if let Some((name, path, bytes)) = launch_config(instance) {
+        metadata.insert("launch_config".to_string(), path);
+        writer
+            .attach(&name, "application/toml", &bytes, started_ns)
+            .with_context(|| format!("{out}: cannot attach the launch config"))?;
+    }
+    writer
+        .metadata(METADATA_NAME, metadata)
+        .with_context(|| format!("{out}: cannot write the metadata"))?;
+    let logs = (
+        writer.add_log(NODES_TOPIC, &nodes_schema())?,
+        writer.add_log(CONFIG_TOPIC, &config_schema())?,
+    );
+    let (jobs, queue) = mpsc::sync_channel::<Job>(QUEUE);
+    let watcher = Watcher::start(instance, jobs.clone(), logs);
+
+    let mut recorded = Vec::new();
+    let mut not_recorded = Vec::new();
+    for topic in &wanted {
+        let Some(f) = found
+            .iter()
+            .find(|f| topic_of(instance.name(), f.name.as_str()) == Some(topic.as_str()))
+        else {
+            continue;
+        };
+        let slice = f.types.payload.variant() == TypeVariant::Dynamic;
+        let payload_type = f.types.payload.type_name().to_string();
+        let header_type = f.types.user_header.type_name().to_string();
+        let json = TopicJson::new(topic, &payload_type, Some(&header_type), slice);
+        let opened = json
+            .map_err(anyhow::Error::from)
+            .and_then(|json| Ok((json, subscribe(&node, f)?)));
+        match opened {
+            Ok((json, (subscriber, buffer))) => {
+                let index = writer
+                    .add_topic(topic, json)
+                    .with_context(|| format!("{out}: cannot add channel {topic}"))?;
+                recorded.push(Recorded {
+                    topic: topic.clone(),
+                    index,
+                    header_size: f.types.user_header.size(),
+                    subscriber,
+                    buffer,
+                });
+            }
+            // A service asked for by name must be recorded; one of the default set is skipped
+            // with the reason in the summary.
+            Err(e) if !asked.is_empty() => bail!("cannot record `{topic}`: {e}"),
+            Err(e) => not_recorded.push(NotRecorded {
+                topic: topic.clone(),
+                why: e.to_string(),
+            }),
+        }
+    }
+    let names: Vec<&str> = recorded.iter().map(|r| r.topic.as_str()).collect();
+    eprintln!(
+        "record: recording {} services of instance `{}` into {out}: {}",
+        recorded.len(),
+        instance.name(),
+        names.join(", ")
+    );
+    let progress = !args.json && std::io::stderr().is_terminal();
+    let writing = {
+        let out = out.clone();
+        std::thread::spawn(move || write_jobs(writer, &queue, &out))
+    };
+    let start = Instant::now();
+    let mut last_look = Instant::now();
+    let mut taken = 0u64;
+    let ended_by = loop {
+        if !drain(&recorded, &jobs, &mut taken)? {
+            break "the writer failed";
+        }
+        if args.duration.is_some_and(|d| start.elapsed() >= d) {
+            break "duration";
+        }
+        if last_look.elapsed() >= Duration::from_secs(1) {
+            last_look = Instant::now();
+            if !running(instance) {
+                break "instance stopped";
+            }
+            if progress {
+                eprint!(
+                    "\rrecording {:.0} s: {taken} samples ",
+                    start.elapsed().as_secs_f64()
+                );
+            }
+        }
+        if !predator_runtime::signals::node_wait(&node, Duration::from_millis(2)) {
+            break "signal";
+        }
+    };
+    // What arrived during the last wait.
+    drain(&recorded, &jobs, &mut taken)?;
+    watcher.stop();
+    drop(jobs);
+    if progress {
+        eprintln!();
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    drop(recorded);
+    let (channels, stream) = writing
+        .join()
+        .map_err(|_| anyhow!("{out}: the writer thread panicked"))??;
+    let file = stream
+        .into_inner()
+        .map_err(|e| anyhow!("{out}: cannot write: {}", e.error()))?;
+    file.sync_all()
+        .with_context(|| format!("{out}: cannot sync"))?;
+    let file_bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
+    Ok(RecordSummary::new(
+        &out,
+        instance.name(),
+        seconds,
+        file_bytes,
+        ended_by,
+        channels,
+        not_recorded,
+    ))
+}
+
+/// Samples waiting for the writer thread, at most: a writer that falls further behind loses the
+/// newest, which show as gaps in their publisher's `seq` (counted drops), as a full reader buffer
+/// would.
+const QUEUE: usize = 8192;
+
+/// What the writer thread writes.
+enum Job {
+    /// A sample of the recorded service `index`.
+    Sample {
+        index: usize,
+        publisher: u128,
+        received_ns: u64,
+        header: Vec<u8>,
+        payload: Vec<u8>,
+    },
+    /// A message of a launcher channel.
+    Log {
+        channel: LogChannel,
+        now_ns: u64,
+        data: Vec<u8>,
+    },
+}
+
+/// The writer thread: encodes and writes every job until the senders are gone, then finishes the
+/// file. Encoding and compressing apart from the thread that takes the samples keeps the
+/// recorder's buffers drained while a chunk is compressed.
+fn write_jobs(
+    mut writer: TrialWriter<BufWriter<std::fs::File>>,
+    queue: &mpsc::Receiver<Job>,
+    out: &str,
+) -> anyhow::Result<(Vec<ChannelSummary>, BufWriter<std::fs::File>)> {
+    loop {
+        match queue.recv_timeout(Duration::from_millis(100)) {
+            Ok(Job::Sample {
+                index,
+                publisher,
+                received_ns,
+                header,
+                payload,
+            }) => {
+                let s = Sample {
+                    publisher,
+                    received_ns,
+                    header: &header,
+                    payload: &payload,
+                };
+                writer
+                    .record(index, s)
+                    .with_context(|| format!("{out}: cannot write a sample"))?;
+            }
+            Ok(Job::Log {
+                channel,
+                now_ns,
+                data,
+            }) => writer
+                .log(channel, now_ns, &data)
+                .with_context(|| format!("{out}: cannot write the launcher's state"))?,
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        writer
+            .tick(clock::now_host_ns())
+            .with_context(|| format!("{out}: cannot flush"))?;
+    }
+    writer
+        .finish()
+        .with_context(|| format!("{out}: cannot finish the MCAP file"))
+}
+
+/// Takes every sample waiting on each service (at most a buffer's worth per service, so one busy
+/// service cannot starve the others) and queues a copy for the writer thread. False when the
+/// writer thread is gone (it failed: joining it says why).
+fn drain(
+    recorded: &[Recorded],
+    jobs: &mpsc::SyncSender<Job>,
+    taken: &mut u64,
+) -> anyhow::Result<bool> {
+    for r in recorded {
+        for _ in 0..r.buffer {
+            let Some(sample) = r
+                .subscriber
+                .receive()
+                .map_err(|e| anyhow!("receive on {}: {e:?}", r.topic))?
+            else {
+                break;
+            };
+            let payload = sample.payload();
+            // SAFETY: `CustomPayloadMarker` is a one-byte `#[repr(C)]` wrapper of `u8`
+            // (iceoryx2 asserts its size), so the slice is `len` bytes of the sample, which
+            // lives in shared memory as long as `sample`.
+            let payload =
+                unsafe { std::slice::from_raw_parts(payload.as_ptr().cast::<u8>(), payload.len()) };
+            // SAFETY: the user header's slot is `header_size` bytes, laid out by the service's
+            // stored type details, and lives as long as `sample`.
+            let header = unsafe {
+                std::slice::from_raw_parts(
+                    (sample.user_header() as *const CustomHeaderMarker).cast::<u8>(),
+                    r.header_size,
+                )
+            };
+            let job = Job::Sample {
+                index: r.index,
+                publisher: sample.origin().value(),
+                received_ns: clock::now_host_ns(),
+                header: header.to_vec(),
+                payload: payload.to_vec(),
+            };
+            *taken += 1;
+            match jobs.try_send(job) {
+                Ok(()) | Err(mpsc::TrySendError::Full(_)) => {}
+                Err(mpsc::TrySendError::Disconnected(_)) => return Ok(false),
+            }
+        }
+    }
+    Ok(true)
+}
+
+/// A thread that asks the launcher for its nodes' states and reads the launch config about once
+/// a second, so that a launcher slow to answer never keeps the recorder from its buffers.
+struct Watcher {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Watcher {
+    fn start(
+        instance: &Instance,
+        jobs: mpsc::SyncSender<Job>,
+        (nodes, config): (LogChannel, LogChannel),
+    ) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let name = instance.name().to_string();
+        let base = instance.base_config().map(PathBuf::from);
+        let stopped = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            let Ok(instance) = Instance::new(&name, base.as_deref()) else {
+                return;
+            };
+            let mut log = LauncherLog::default();
+            let request = ControlRequest {
+                command: COMMAND_STATUS,
+                ..ControlRequest::default()
+            };
+            while !stopped.load(Ordering::Relaxed) {
+                let now = clock::now_host_ns();
+                // A launcher that does not answer is asked again a second later.
+                if let Ok(reply) = crate::control::call(&instance, request, Duration::from_secs(2))
+                {
+                    if let Some(m) = (reply.ok == 1)
+                        .then(|| log.nodes(nodes_of(&reply)))
+                        .flatten()
+                    {
+                        let job = Job::Log {
+                            channel: nodes,
+                            now_ns: now,
+                            data: m,
+                        };
+                        if jobs.send(job).is_err() {
+                            return;
+                        }
+                    }
+                }
+                if let Some((_, path, bytes)) = launch_config(&instance) {
+                    let text = String::from_utf8_lossy(&bytes).into_owned();
+                    if let Some(m) = log.config(&path, text) {
+                        let job = Job::Log {
+                            channel: config,
+                            now_ns: now,
+                            data: m,
+                        };
+                        if jobs.send(job).is_err() {
+                            return;
+                        }
+                    }
+                }
+                for _ in 0..10 {
+                    if stopped.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(100));
+                }
+            }
+        });
+        Self {
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    /// Stops the thread and waits for it (at most one status request).
+    fn stop(mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// `CLOCK_REALTIME` minus `CLOCK_MONOTONIC` now (ns), to turn the file's times into dates.
+fn realtime_minus_monotonic_ns(monotonic_ns: u64) -> i128 {
+    let realtime = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i128);
+    realtime - i128::from(monotonic_ns)
+}
