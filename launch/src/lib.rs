@@ -4,6 +4,7 @@
 //! - [`config`]: launch configs, checked whole before anything starts.
 //! - [`supervisor`], [`restart`], [`process`]: the node processes and their restart policies.
 //! - [`control`]: the launcher's request-response channel (status, restart, stop).
+//! - [`latency`]: each stage's latency from the sensor, along the chain.
 //! - [`probe`]: how samples are shown (text, JSON, terminal images).
 //! - [`stages`]: the stages built into the binary.
 //! - [`codegen`]: the Python kit's generated module and the layout table, from `messages/`.
@@ -18,6 +19,7 @@ pub mod command;
 pub mod config;
 pub mod control;
 pub mod images;
+pub mod latency;
 pub mod probe;
 pub mod process;
 pub mod progress;

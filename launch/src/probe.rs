@@ -205,7 +205,7 @@ impl Describe for NodeStats {
     }
     fn summary(&self) -> String {
         format!(
-            "{} pid={} in={} out={} dropped={} stale={} in/s={:.0} out/s={:.0} p99={:.0} µs",
+            "{} pid={} in={} out={} dropped={} stale={} in/s={:.0} out/s={:.0} p50={:.0} p90={:.0} p99={:.0} µs",
             text_of(&self.node),
             self.pid,
             self.samples_in,
@@ -214,6 +214,8 @@ impl Describe for NodeStats {
             self.stale,
             self.in_rate_hz,
             self.out_rate_hz,
+            self.p50_latency_us,
+            self.p90_latency_us,
             self.p99_latency_us
         )
     }
@@ -227,6 +229,9 @@ impl Describe for NodeStats {
         out.insert("rejected".into(), json!(self.rejected));
         out.insert("in_rate_hz".into(), json!(self.in_rate_hz));
         out.insert("out_rate_hz".into(), json!(self.out_rate_hz));
+        out.insert("latency_samples".into(), json!(self.latency_samples));
+        out.insert("p50_latency_us".into(), json!(self.p50_latency_us));
+        out.insert("p90_latency_us".into(), json!(self.p90_latency_us));
         out.insert("p99_latency_us".into(), json!(self.p99_latency_us));
     }
 }

@@ -38,7 +38,13 @@ pub struct NodeLine {
     pub rejected: u64,
     /// Newest latency from the origin, µs.
     pub last_latency_us: f32,
-    /// p99 latency from the origin, µs.
+    /// Latencies from the origin in the node's last counters interval.
+    pub latency_samples: u32,
+    /// p50 latency from the origin over that interval, µs (0 without samples).
+    pub p50_latency_us: f32,
+    /// p90 latency from the origin over that interval, µs.
+    pub p90_latency_us: f32,
+    /// p99 latency from the origin over that interval, µs.
     pub p99_latency_us: f32,
     /// Age of the newest counters of the running process, in seconds (none: no counters yet,
     /// or not running).
@@ -66,6 +72,9 @@ impl NodeLine {
             stale: s.stats.stale,
             rejected: s.stats.rejected,
             last_latency_us: s.stats.last_latency_us,
+            latency_samples: s.stats.latency_samples,
+            p50_latency_us: s.stats.p50_latency_us,
+            p90_latency_us: s.stats.p90_latency_us,
             p99_latency_us: s.stats.p99_latency_us,
             stats_age_s: (s.stats_age_ms != u32::MAX).then(|| f64::from(s.stats_age_ms) / 1000.0),
             unresponsive_s: s.unresponsive_ms as f64 / 1000.0,
@@ -178,6 +187,7 @@ pub fn print(
             "instance": instance,
             "ran_s": ran.as_secs_f64(),
             "nodes": lines,
+            "latency_chain": crate::latency::chain(nodes),
         });
         if let (Some(chase), Some(map)) = (chase, v.as_object_mut()) {
             if let serde_json::Value::Object(sections) = chase.json() {
@@ -192,6 +202,7 @@ pub fn print(
             ran.as_secs_f64()
         );
         print!("{}", table(nodes));
+        print!("{}", crate::latency::table(&crate::latency::chain(nodes)));
         if let Some(chase) = chase {
             print!("{}", chase.table());
             let camera = camera_json(nodes);

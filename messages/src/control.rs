@@ -11,8 +11,11 @@ pub const NAME_LEN: usize = 32;
 pub const MESSAGE_LEN: usize = 256;
 
 /// Counters of one node, published about once a second on [`crate::topic::NODE_STATS`].
+///
+/// Version 2 reports p50, p90 and p99 of the latency over the last interval (and how many
+/// latencies they come from) instead of a p99 over the newest 1024.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("predator::v1::NodeStats")]
+#[type_name("predator::v2::NodeStats")]
 #[repr(C)]
 pub struct NodeStats {
     /// Sequence (per node process) and the origin of the newest input.
@@ -38,10 +41,19 @@ pub struct NodeStats {
     pub in_rate_hz: f32,
     /// Output samples per second over the last interval.
     pub out_rate_hz: f32,
-    /// Latency of the newest output from its origin sensor publish, in µs.
+    /// Latency of the newest output from its origin sensor publish, in µs (a node that
+    /// publishes nothing: of its newest input). The controller's is to the Twist it wrote.
     pub last_latency_us: f32,
-    /// 99th percentile of that latency over the recent outputs, in µs.
+    /// Median of that latency over the last interval, in µs (0 when `latency_samples` is 0).
+    pub p50_latency_us: f32,
+    /// 90th percentile of that latency over the last interval, in µs.
+    pub p90_latency_us: f32,
+    /// 99th percentile of that latency over the last interval, in µs.
     pub p99_latency_us: f32,
+    /// Latencies the percentiles come from (the outputs of the last interval).
+    pub latency_samples: u32,
+    /// Zero.
+    pub reserved2: u32,
 }
 
 /// [`ControlRequest::command`]: report the state of every node.
@@ -99,9 +111,9 @@ pub fn node_state_name(state: u8) -> &'static str {
     }
 }
 
-/// What the launcher knows about one node.
+/// What the launcher knows about one node (version 3: it holds [`NodeStats`] version 2).
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("predator::v2::NodeStatus")]
+#[type_name("predator::v3::NodeStatus")]
 #[repr(C)]
 pub struct NodeStatus {
     /// Node name, NUL-padded UTF-8.
@@ -133,9 +145,10 @@ pub struct NodeStatus {
     pub stats: NodeStats,
 }
 
-/// The launcher's answer to a [`ControlRequest`].
+/// The launcher's answer to a [`ControlRequest`] (version 3: it holds [`NodeStatus`]
+/// version 3).
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("predator::v2::ControlReply")]
+#[type_name("predator::v3::ControlReply")]
 #[repr(C)]
 pub struct ControlReply {
     /// 1 when the command was carried out.

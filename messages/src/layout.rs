@@ -310,7 +310,8 @@ described! {
     }
     NodeStats {
         stamp, node, pid, reserved, samples_in, samples_out, dropped, stale, rejected, in_rate_hz,
-        out_rate_hz, last_latency_us, p99_latency_us,
+        out_rate_hz, last_latency_us, p50_latency_us, p90_latency_us, p99_latency_us,
+        latency_samples, reserved2,
     }
     ControlRequest { command, reserved, node }
     NodeStatus {

@@ -75,5 +75,7 @@ mod tests {
         assert_eq!(core::mem::size_of::<GroundTruth>(), 80);
         assert_eq!(core::mem::size_of::<BodyState>(), 56);
         assert_eq!(core::mem::size_of::<Obstacle>(), 48);
+        assert_eq!(core::mem::size_of::<NodeStats>(), 144);
+        assert_eq!(core::mem::size_of::<NodeStatus>(), 248);
     }
 }

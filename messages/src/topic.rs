@@ -156,7 +156,7 @@ pub const ALL: &[TopicInfo] = &[
     ),
     row(SIM_WORLD.name, "predator::v1::WorldState", STAGE_QOS),
     row(SIM_CHASE.name, "predator::v1::ChaseSummary", STAGE_QOS),
-    row(NODE_STATS.name, "predator::v1::NodeStats", STATS_QOS),
+    row(NODE_STATS.name, "predator::v2::NodeStats", STATS_QOS),
 ];
 
 /// The row of [`ALL`] named `name`.

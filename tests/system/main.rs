@@ -11,6 +11,7 @@ mod cli;
 mod config_errors;
 mod control;
 mod isolation;
+mod latency;
 mod pipeline;
 mod python;
 mod recordings;

@@ -294,7 +294,7 @@ class ChaseSummary(ctypes.Structure):
 
 
 class NodeStats(ctypes.Structure):
-    """`predator::v1::NodeStats`: 128 bytes, aligned to 8."""
+    """`predator::v2::NodeStats`: 144 bytes, aligned to 8."""
 
     _fields_ = [
         ("stamp", Stamp),
@@ -309,13 +309,17 @@ class NodeStats(ctypes.Structure):
         ("in_rate_hz", ctypes.c_float),
         ("out_rate_hz", ctypes.c_float),
         ("last_latency_us", ctypes.c_float),
+        ("p50_latency_us", ctypes.c_float),
+        ("p90_latency_us", ctypes.c_float),
         ("p99_latency_us", ctypes.c_float),
+        ("latency_samples", ctypes.c_uint32),
+        ("reserved2", ctypes.c_uint32),
     ]
 
     @staticmethod
     def type_name() -> str:
         """The type name iceoryx2 checks."""
-        return "predator::v1::NodeStats"
+        return "predator::v2::NodeStats"
 
 
 class ControlRequest(ctypes.Structure):
@@ -334,7 +338,7 @@ class ControlRequest(ctypes.Structure):
 
 
 class NodeStatus(ctypes.Structure):
-    """`predator::v2::NodeStatus`: 232 bytes, aligned to 8."""
+    """`predator::v3::NodeStatus`: 248 bytes, aligned to 8."""
 
     _fields_ = [
         ("node", (ctypes.c_uint8 * 32)),
@@ -355,11 +359,11 @@ class NodeStatus(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The type name iceoryx2 checks."""
-        return "predator::v2::NodeStatus"
+        return "predator::v3::NodeStatus"
 
 
 class ControlReply(ctypes.Structure):
-    """`predator::v2::ControlReply`: 3992 bytes, aligned to 8."""
+    """`predator::v3::ControlReply`: 4248 bytes, aligned to 8."""
 
     _fields_ = [
         ("ok", ctypes.c_uint8),
@@ -375,7 +379,7 @@ class ControlReply(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The type name iceoryx2 checks."""
-        return "predator::v2::ControlReply"
+        return "predator::v3::ControlReply"
 
 
 LAYOUTS = {
@@ -394,10 +398,10 @@ LAYOUTS = {
     Obstacle: (48, 8, {"kind": 0, "reserved": 1, "x_m": 8, "y_m": 16, "yaw_rad": 24, "half_x_m": 32, "half_y_m": 36, "height_m": 40, "reserved2": 44}),
     WorldState: (2160, 8, {"stamp": 0, "sim_time_us": 32, "arena_width_m": 40, "arena_depth_m": 44, "wall_height_m": 48, "body_count": 52, "obstacle_count": 56, "reserved": 60, "bodies": 64, "obstacles": 624}),
     ChaseSummary: (1096, 8, {"stamp": 0, "sim_time_us": 32, "captures": 40, "collisions": 44, "predator_collisions": 48, "listed_captures": 52, "predator_distance_m": 56, "prey_behaviour": 64, "reserved": 65, "prey_speed_mps": 68, "time_to_capture_s": 72}),
-    NodeStats: (128, 8, {"stamp": 0, "node": 32, "pid": 64, "reserved": 68, "samples_in": 72, "samples_out": 80, "dropped": 88, "stale": 96, "rejected": 104, "in_rate_hz": 112, "out_rate_hz": 116, "last_latency_us": 120, "p99_latency_us": 124}),
+    NodeStats: (144, 8, {"stamp": 0, "node": 32, "pid": 64, "reserved": 68, "samples_in": 72, "samples_out": 80, "dropped": 88, "stale": 96, "rejected": 104, "in_rate_hz": 112, "out_rate_hz": 116, "last_latency_us": 120, "p50_latency_us": 124, "p90_latency_us": 128, "p99_latency_us": 132, "latency_samples": 136, "reserved2": 140}),
     ControlRequest: (40, 1, {"command": 0, "reserved": 1, "node": 8}),
-    NodeStatus: (232, 8, {"node": 0, "stage": 32, "pid": 64, "state": 68, "has_stats": 69, "reserved": 70, "uptime_ms": 72, "restarts": 80, "last_exit_code": 84, "last_signal": 88, "stats_age_ms": 92, "unresponsive_ms": 96, "stats": 104}),
-    ControlReply: (3992, 8, {"ok": 0, "reserved": 1, "node_count": 4, "launcher_pid": 8, "reserved2": 12, "uptime_ms": 16, "message": 24, "nodes": 280}),
+    NodeStatus: (248, 8, {"node": 0, "stage": 32, "pid": 64, "state": 68, "has_stats": 69, "reserved": 70, "uptime_ms": 72, "restarts": 80, "last_exit_code": 84, "last_signal": 88, "stats_age_ms": 92, "unresponsive_ms": 96, "stats": 104}),
+    ControlReply: (4248, 8, {"ok": 0, "reserved": 1, "node_count": 4, "launcher_pid": 8, "reserved2": 12, "uptime_ms": 16, "message": 24, "nodes": 280}),
 }
 
 class TopicQos(NamedTuple):

@@ -26,8 +26,8 @@ from . import _generated as g
 
 HOUSEKEEPING_PERIOD_S = 1.0
 """How often the counters are published and dead nodes cleaned up, in seconds."""
-LATENCY_WINDOW = 1024
-"""Latencies kept for the 99th percentile (the newest ones)."""
+LATENCY_WINDOW = 4096
+"""Latencies kept per interval for the percentiles (the newest ones)."""
 
 
 class StageError(Exception):
@@ -49,13 +49,18 @@ class _Counters:
         self.stale = 0
         self.rejected = 0
         self.newest_origin = g.Stamp()
+        # The latencies of the current interval, and the newest of each side.
         self._in_latency: List[float] = []
         self._out_latency: List[float] = []
+        self._last = {"in": 0.0, "out": 0.0}
+        self._timed_output = False
         self._rates = (0, 0, 0)
 
-    @staticmethod
-    def _record(window: List[float], origin_host_ns: int) -> None:
-        window.append(max(now_host_ns() - origin_host_ns, 0) / 1000.0)
+    def _record(self, side: str, origin_host_ns: int) -> None:
+        window = self._out_latency if side == "out" else self._in_latency
+        us = max(now_host_ns() - origin_host_ns, 0) / 1000.0
+        self._last[side] = us
+        window.append(us)
         if len(window) > LATENCY_WINDOW:
             del window[0]
 
@@ -63,11 +68,12 @@ class _Counters:
         self.samples_in += 1
         self.dropped += gap
         self.newest_origin = g.Stamp.from_buffer_copy(stamp)
-        self._record(self._in_latency, stamp.origin_host_ns)
+        self._record("in", stamp.origin_host_ns)
 
     def published(self, origin_host_ns: int) -> None:
         self.samples_out += 1
-        self._record(self._out_latency, origin_host_ns)
+        self._timed_output = True
+        self._record("out", origin_host_ns)
 
     def fill(self, stats: g.NodeStats, now_ns: int) -> None:
         t0, in0, out0 = self._rates
@@ -81,12 +87,23 @@ class _Counters:
         stats.dropped = self.dropped
         stats.stale = self.stale
         stats.rejected = self.rejected
-        # A node that publishes reports latency at its output; a sink at its input.
-        window = self._out_latency or self._in_latency
+        # A node that publishes reports latency at its output; a sink at its input. The
+        # percentiles (nearest rank) are over this interval's latencies only.
+        side = "out" if self._timed_output else "in"
+        window = self._out_latency if side == "out" else self._in_latency
+        stats.last_latency_us = self._last[side]
+        stats.latency_samples = len(window)
         if window:
-            stats.last_latency_us = window[-1]
             ordered = sorted(window)
-            stats.p99_latency_us = ordered[max(math.ceil(0.99 * len(ordered)), 1) - 1]
+
+            def rank(q: float) -> float:
+                return ordered[max(math.ceil(q * len(ordered)), 1) - 1]
+
+            stats.p50_latency_us = rank(0.5)
+            stats.p90_latency_us = rank(0.9)
+            stats.p99_latency_us = rank(0.99)
+        self._in_latency = []
+        self._out_latency = []
         stats.stamp.origin_t_us = self.newest_origin.origin_t_us
         stats.stamp.origin_host_ns = self.newest_origin.origin_host_ns
 

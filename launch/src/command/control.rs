@@ -25,6 +25,11 @@ pub struct StatusArgs {
     /// One JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Only the latency from the sensor's publish to each stage's output (to the Twist written
+    /// for the controller): p50, p90 and p99 over each node's last interval, in the order the
+    /// data flows.
+    #[arg(long)]
+    pub latency: bool,
 }
 
 /// The flags of `predator restart`.
@@ -58,7 +63,17 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
         QUICK,
     )?;
     control::check(&reply)?;
-    let nodes = &reply.nodes[..reply.node_count as usize];
+    let nodes = &reply.nodes[..(reply.node_count as usize).min(reply.nodes.len())];
+    if args.latency {
+        let chain = crate::latency::chain(nodes);
+        if json {
+            let v = serde_json::json!({ "instance": instance.name(), "latency": chain });
+            println!("{v}");
+        } else {
+            print!("{}", crate::latency::table(&chain));
+        }
+        return Ok(());
+    }
     if json {
         let lines: Vec<_> = nodes.iter().map(NodeLine::of).collect();
         let v = serde_json::json!({

@@ -95,9 +95,19 @@ pub fn run() -> Result<(), RuntimeError> {
             // A new position is answered at once (that is the chase's latency); otherwise a
             // changed command (a deadline passed, an obstacle came close) or the keep-alive.
             if fresh || changed || due {
-                if let Err(e) = link.send(cmd.linear_mps, cmd.angular_radps) {
-                    node.counters().rejected();
-                    tracing::warn!(error = %e, "cmd_vel not sent");
+                let sent = link.send(cmd.linear_mps, cmd.angular_radps);
+                let written_ns = clock::now_host_ns();
+                match (sent, world.prey) {
+                    (Err(e), _) => {
+                        node.counters().rejected();
+                        tracing::warn!(error = %e, "cmd_vel not sent");
+                    }
+                    // The answer to a new position: the latency from the sensor to the Twist
+                    // on the DDS wire. Repeats of an older decision are no latency.
+                    (Ok(()), Some((_, stamp))) if fresh => node
+                        .counters()
+                        .output_latency(stamp.origin_host_ns, written_ns),
+                    (Ok(()), _) => {}
                 }
                 if cmd.stop_reason != StopReason::None
                     && world.sent.is_some_and(|(v, w, _)| v != 0.0 || w != 0.0)
@@ -114,7 +124,7 @@ pub fn run() -> Result<(), RuntimeError> {
                     },
                     |(_, s)| s,
                 );
-                state_out.publish(&origin, |m| fill_state(m, &cmd, &world, now))?;
+                state_out.publish_untimed(&origin, |m| fill_state(m, &cmd, &world, now))?;
             }
             Ok(Flow::Continue)
         },

@@ -83,4 +83,4 @@ pub use payload::Payload;
 pub use ports::{EventInput, EventOutput, Input, Output, PortId, Wakeable};
 pub use services::{with_qos, EventTopic, TopicServices};
 pub use stage::{open_stats, parse_params, Flow, StageNode, Stop, Wake};
-pub use stats::Counters;
+pub use stats::{Counters, LatencyHistogram, LatencyPercentiles};

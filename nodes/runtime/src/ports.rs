@@ -97,6 +97,36 @@ impl<S: Service, T: Payload> Output<S, T> {
         origin: &Stamp,
         fill: impl FnOnce(&mut T) -> Result<(), E>,
     ) -> Result<Result<u64, E>, RuntimeError> {
+        self.send(origin, fill, true)
+    }
+
+    /// Like [`Self::publish`], but the node's counters take no latency for it: a repeat of an
+    /// older decision (a keep-alive), or an output whose latency the stage records itself
+    /// ([`crate::Counters::output_latency`]: the controller's, at the Twist it wrote).
+    pub fn publish_untimed(
+        &self,
+        origin: &Stamp,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<u64, RuntimeError> {
+        match self.send(
+            origin,
+            |m| {
+                fill(m);
+                Ok::<(), std::convert::Infallible>(())
+            },
+            false,
+        )? {
+            Ok(seq) => Ok(seq),
+            Err(never) => match never {},
+        }
+    }
+
+    fn send<E>(
+        &self,
+        origin: &Stamp,
+        fill: impl FnOnce(&mut T) -> Result<(), E>,
+        timed: bool,
+    ) -> Result<Result<u64, E>, RuntimeError> {
         let mut slot = self
             .publisher
             .loan_uninit()
@@ -123,7 +153,11 @@ impl<S: Service, T: Payload> Output<S, T> {
             .notify_with_custom_event_id(EventId::new(EVENT_SAMPLE))
             .map_err(|e| RuntimeError::iox("notify on", &self.service, e))?;
         self.seq.set(seq + 1);
-        self.counters.published(origin.origin_host_ns);
+        if timed {
+            self.counters.published(origin.origin_host_ns);
+        } else {
+            self.counters.published_untimed();
+        }
         Ok(Ok(seq))
     }
 

@@ -457,6 +457,25 @@ mod tests {
     }
 
     #[test]
+    fn an_untimed_output_counts_the_sample_and_takes_no_latency() {
+        let node = StageNode::<ipc::Service>::new(instance("d"), "stage").unwrap();
+        let output = node.output(ONE).unwrap();
+        // An origin long ago: a keep-alive repeating an old decision.
+        let old = Stamp {
+            origin_host_ns: 1,
+            ..Stamp::default()
+        };
+        output.publish_untimed(&old, |m| m.event_count = 1).unwrap();
+        let mut stats = NodeStats::default();
+        node.counters().fill(&mut stats, clock::now_host_ns());
+        assert_eq!((stats.samples_out, stats.latency_samples), (1, 0));
+        output.publish(&old, |m| m.event_count = 2).unwrap();
+        node.counters().fill(&mut stats, clock::now_host_ns());
+        assert_eq!((stats.samples_out, stats.latency_samples), (2, 1));
+        assert!(stats.p50_latency_us > 0.0);
+    }
+
+    #[test]
     fn event_batches_carry_their_header_and_events() {
         let node = StageNode::<ipc::Service>::new(instance("b"), "stage").unwrap();
         let output = node.event_output(EVENTS).unwrap();
