@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 
 use crate::command::{
     check, codegen, control, dataset, eval, frames, launch, model, node, probe, recording, sim,
-    stages, train,
+    stages, train, view,
 };
 
 /// predator: a robot that chases another robot with an event camera.
@@ -42,6 +42,11 @@ pub enum Command {
     /// cnn/input): attach to it as a late joiner that can never slow the stage, and print each
     /// sample with its rate and latency from the origin sensor timestamp.
     Probe(probe::ProbeArgs),
+    /// A live picture of a running instance in the terminal (works over SSH): the CNN input,
+    /// the ten CNN outputs, the prey's angle and distance, the controller's state, stop reason
+    /// and command, and every node's state, rates, drops and latency. It attaches as the probe
+    /// does, so it never slows a stage; q, Esc or Ctrl-C quits and restores the terminal.
+    View(view::ViewArgs),
     /// Run the accumulator offline over a recording (same code, same default parameters as the
     /// live stage) and write the CNN inputs as PNG images (one each, and grid.png), or with
     /// --json one JSON object per input per line (with the ground-truth class when a
@@ -100,6 +105,7 @@ impl Command {
             Self::Restart(args) => control::restart(&args),
             Self::Stop(args) => control::stop(&args),
             Self::Probe(args) => probe::run(&args),
+            Self::View(args) => view::run(&args),
             Self::Frames(args) => frames::run(&args),
             Self::Recording { command } => command.run(),
             Self::Sim { command } => command.run(),

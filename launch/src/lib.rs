@@ -7,6 +7,7 @@
 //! - [`latency`]: each stage's latency from the sensor, along the chain.
 //! - [`probe`]: how samples are shown (text, JSON, terminal images).
 //! - [`stages`]: the stages built into the binary.
+//! - [`view`]: what `predator view` draws, a pure function of its state.
 //! - [`codegen`]: the Python kit's generated module and the layout table, from `messages/`.
 //! - [`command`]: one module per subcommand, each with its flags; [`cli`]: the list of them.
 #![warn(missing_docs)]
@@ -29,6 +30,7 @@ pub mod restart;
 pub mod ros_domain;
 pub mod stages;
 pub mod supervisor;
+pub mod view;
 
 /// Runs one parsed command line.
 pub fn run(cli: cli::Cli) -> anyhow::Result<()> {

@@ -18,3 +18,4 @@ mod recordings;
 mod recordings_cut;
 mod signals;
 mod supervision;
+mod view;

@@ -20,6 +20,7 @@ pub mod sim;
 pub mod sim_chase;
 pub mod stages;
 pub mod train;
+pub mod view;
 
 /// A flag's number of seconds (clap value parser): finite and not negative.
 pub fn seconds(text: &str) -> Result<Duration, String> {
