@@ -131,3 +131,18 @@ fn the_view_in_a_terminal_shows_the_nodes_and_the_fsm_state_and_q_restores_it() 
     }
     assert!(launch.running(), "the instance runs on after the view left");
 }
+
+/// A view of an instance that does not run is an error at once that names it, and leaves no
+/// iceoryx2 file of that instance behind.
+#[test]
+fn a_view_of_an_instance_that_does_not_run_fails_at_once_naming_it() {
+    let s = Scratch::new("noview");
+    let out = run(&["view", "--name", &s.name]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!("no launcher is running for instance `{}`", s.name)),
+        "{err}"
+    );
+    assert!(instance_files(&s.name).is_empty());
+}

@@ -7,9 +7,10 @@
 //! What it draws is [`crate::view::render`] of a [`ViewState`]; this module only fills the state
 //! and runs the terminal.
 
+use std::io::IsTerminal;
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Context};
+use anyhow::{anyhow, bail, Context};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{ipc, Node, ServiceName};
 use iceoryx2::service::port_factory::PortFactory as _;
@@ -156,6 +157,15 @@ impl Sources {
 pub fn run(args: &ViewArgs) -> anyhow::Result<()> {
     // No logger: a line on stderr would tear the screen.
     let instance = super::instance(args.name.as_deref())?;
+    if !is_running(&instance) {
+        bail!(
+            "no launcher is running for instance `{}` (start one with `predator launch`)",
+            instance.name()
+        );
+    }
+    if !std::io::stdout().is_terminal() {
+        bail!("predator view draws in a terminal, and its output is not one");
+    }
     let node = instance.create_node::<ipc::Service>(&format!("view-{}", std::process::id()))?;
     let mut sources = Sources::new(&instance)?;
     let mut state = ViewState::new(instance.name());
@@ -173,15 +183,19 @@ pub fn run(args: &ViewArgs) -> anyhow::Result<()> {
     })();
     ratatui::restore();
     // A view of an instance that is not running must not leave its files behind.
-    if !crate::registry::running()
-        .iter()
-        .any(|e| e.name == instance.name())
-    {
+    if !is_running(&instance) {
         drop(sources);
         drop(node);
         crate::cleanup::finish(&instance)?;
     }
     result
+}
+
+/// Whether the launcher of `instance` runs.
+fn is_running(instance: &Instance) -> bool {
+    crate::registry::running()
+        .iter()
+        .any(|e| e.name == instance.name())
 }
 
 /// Waits up to `timeout` for input; true when a key asks to quit.
