@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 
 use crate::command::{
     check, codegen, control, dataset, eval, frames, launch, model, node, probe, record, recording,
-    replay, sim, stages, train,
+    replay, sim, stages, train, view,
 };
 
 /// predator: a robot that chases another robot with an event camera.
@@ -56,6 +56,11 @@ pub enum Command {
     /// with a new inferencer. Each sample gets the replay's own stamp (seq from 0, host times
     /// now, the sensor time kept); node counters and credits only when named.
     Replay(replay::ReplayArgs),
+    /// A live picture of a running instance in the terminal (works over SSH): the CNN input,
+    /// the ten CNN outputs, the prey's angle and distance, the controller's state, stop reason
+    /// and command, and every node's state, rates, drops and latency. It attaches as the probe
+    /// does, so it never slows a stage; q, Esc or Ctrl-C quits and restores the terminal.
+    View(view::ViewArgs),
     /// Run the accumulator offline over a recording (same code, same default parameters as the
     /// live stage) and write the CNN inputs as PNG images (one each, and grid.png), or with
     /// --json one JSON object per input per line (with the ground-truth class when a
@@ -116,6 +121,7 @@ impl Command {
             Self::Probe(args) => probe::run(&args),
             Self::Record(args) => record::run(&args),
             Self::Replay(args) => replay::run(&args),
+            Self::View(args) => view::run(&args),
             Self::Frames(args) => frames::run(&args),
             Self::Recording { command } => command.run(),
             Self::Sim { command } => command.run(),

@@ -4,8 +4,10 @@
 //! - [`config`]: launch configs, checked whole before anything starts.
 //! - [`supervisor`], [`restart`], [`process`]: the node processes and their restart policies.
 //! - [`control`]: the launcher's request-response channel (status, restart, stop).
+//! - [`latency`]: each stage's latency from the sensor, along the chain.
 //! - [`probe`]: how samples are shown (text, JSON, terminal images).
 //! - [`stages`]: the stages built into the binary.
+//! - [`view`]: what `predator view` draws, a pure function of its state.
 //! - [`codegen`]: the Python kit's generated module and the layout table, from `messages/`.
 //! - [`trial`]: MCAP trials (`predator record`, `recording info`).
 //! - [`command`]: one module per subcommand, each with its flags; [`cli`]: the list of them.
@@ -19,6 +21,7 @@ pub mod command;
 pub mod config;
 pub mod control;
 pub mod images;
+pub mod latency;
 pub mod probe;
 pub mod process;
 pub mod progress;
@@ -29,6 +32,7 @@ pub mod ros_domain;
 pub mod stages;
 pub mod supervisor;
 pub mod trial;
+pub mod view;
 
 /// Runs one parsed command line.
 pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
