@@ -7,24 +7,26 @@ use serde_json::Value;
 
 use crate::harness::*;
 
-/// The chain's stages in data-flow order, each with samples and finite, ordered percentiles.
-fn assert_ordered_chain(chain: &[Value], context: &str) {
+/// The chain's stages are the pipeline's, in data-flow order.
+fn assert_chain_order(chain: &[Value], context: &str) {
     let stages: Vec<&str> = chain
         .iter()
         .filter(|l| l["in_chain"] == true)
         .map(|l| l["stage"].as_str().unwrap_or("?"))
         .collect();
-    assert_eq!(
-        stages,
-        [
-            "sensor",
-            "accumulator",
-            "inferencer",
-            "extractor",
-            "controller"
-        ],
-        "{context}"
-    );
+    let want = [
+        "sensor",
+        "accumulator",
+        "inferencer",
+        "extractor",
+        "controller",
+    ];
+    assert_eq!(stages, want, "{context}");
+}
+
+/// The chain's stages in data-flow order, each with samples and finite, ordered percentiles.
+fn assert_ordered_chain(chain: &[Value], context: &str) {
+    assert_chain_order(chain, context);
     for l in chain.iter().filter(|l| l["in_chain"] == true) {
         assert!(l["samples"].as_u64().unwrap_or(0) > 0, "{l}: {context}");
         let p: Vec<f64> = ["p50_us", "p90_us", "p99_us"]
@@ -77,22 +79,7 @@ fn a_running_chain_reports_ordered_finite_latency_percentiles_per_stage() {
     let chain = report["latency_chain"].as_array().expect("latency_chain");
     // The report is the last interval before the stop: every stage is there, in order; the
     // percentiles of a stage that published nothing in that interval are null.
-    let stages: Vec<&str> = chain
-        .iter()
-        .filter(|l| l["in_chain"] == true)
-        .filter_map(|l| l["stage"].as_str())
-        .collect();
-    assert_eq!(
-        stages,
-        [
-            "sensor",
-            "accumulator",
-            "inferencer",
-            "extractor",
-            "controller"
-        ],
-        "{report}"
-    );
+    assert_chain_order(chain, &report.to_string());
     for l in chain {
         if l["samples"].as_u64().unwrap_or(0) > 0 {
             let (p50, p99) = (l["p50_us"].as_f64(), l["p99_us"].as_f64());
