@@ -115,14 +115,7 @@ impl Constraints {
         let since = *self.refused_since_us.get_or_insert(t_us);
         if self.timeout_us.is_some_and(|limit| t_us - since >= limit) {
             self.refused_since_us = None;
-            // Taken as it is, with the history of where the prey was: N entered from the
-            // previous side, as any N.
-            let previous = self.previous.take();
-            let decision = self.apply(candidate);
-            if decision.is_none() {
-                self.side_before_none = previous.filter(|p| !p.is_none()).map(|p| p.side());
-            }
-            return decision;
+            return self.record(candidate);
         }
         self.apply(candidate)
     }
@@ -168,6 +161,11 @@ impl Constraints {
             }
             Some(_) => candidate,
         };
+        self.record(decision)
+    }
+
+    /// Makes `decision` the previous final decision, noting where the prey was when it enters N.
+    fn record(&mut self, decision: Decision) -> Decision {
         if decision.is_none() {
             match self.previous {
                 // Entering N: remember where the prey was.
