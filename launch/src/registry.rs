@@ -50,10 +50,22 @@ pub fn dir() -> PathBuf {
 
 /// Records `entry`; the record goes away with [`Registration`]'s drop.
 pub fn register(entry: &Entry) -> anyhow::Result<Registration> {
-    let dir = dir();
-    std::fs::create_dir_all(&dir)?;
+    register_in(&dir(), entry)
+}
+
+/// [`register`] into the folder `dir`. The record is written beside its place and renamed
+/// into it, so a reader (every control command reads the folder) sees the whole record or
+/// none: a half-written one would read as corrupt and be removed as stale.
+fn register_in(dir: &std::path::Path, entry: &Entry) -> anyhow::Result<Registration> {
+    std::fs::create_dir_all(dir)?;
     let path = dir.join(format!("{}.json", entry.name));
-    std::fs::write(&path, serde_json::to_vec(entry)?)?;
+    let partial = dir.join(format!(
+        ".{}.json.{}.partial",
+        entry.name,
+        std::process::id()
+    ));
+    std::fs::write(&partial, serde_json::to_vec(entry)?)?;
+    std::fs::rename(&partial, &path)?;
     Ok(Registration { path })
 }
 
@@ -100,18 +112,29 @@ impl Drop for Registration {
 
 /// The instances whose launcher is alive (records of dead launchers are removed).
 pub fn running() -> Vec<Entry> {
-    let Ok(read) = std::fs::read_dir(dir()) else {
+    running_in(&dir())
+}
+
+/// [`running`] from the folder `dir`; only complete records (`NAME.json`) count.
+fn running_in(dir: &std::path::Path) -> Vec<Entry> {
+    let Ok(read) = std::fs::read_dir(dir) else {
         return Vec::new();
     };
     let mut out = Vec::new();
     for file in read.flatten() {
-        let Ok(bytes) = std::fs::read(file.path()) else {
+        let path = file.path();
+        let is_record = path.extension().is_some_and(|e| e == "json")
+            && !file.file_name().to_string_lossy().starts_with('.');
+        if !is_record {
+            continue;
+        }
+        let Ok(bytes) = std::fs::read(&path) else {
             continue;
         };
         match serde_json::from_slice::<Entry>(&bytes) {
             Ok(e) if process::alive(e.pid) => out.push(e),
             _ => {
-                let _ = std::fs::remove_file(file.path());
+                let _ = std::fs::remove_file(&path);
             }
         }
     }
@@ -136,5 +159,52 @@ pub fn resolve(name: Option<&str>) -> anyhow::Result<(String, Option<PathBuf>)> 
             many.len(),
             many.iter().map(|e| e.name.as_str()).collect::<Vec<_>>().join(", ")
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn entry(name: &str) -> Entry {
+        Entry {
+            name: name.to_string(),
+            pid: std::process::id(),
+            config: "config/sim.toml".into(),
+            iceoryx2_config: None,
+            robot_links: Vec::new(),
+        }
+    }
+
+    /// CI once lost an instance this way: a control command of another instance read the
+    /// record while its launcher was writing it, found it empty, and removed it as corrupt.
+    #[test]
+    fn a_reader_during_registration_never_loses_the_record() {
+        let dir = std::env::temp_dir().join(format!("predator-registry-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let writer_dir = dir.clone();
+        let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let writer_done = done.clone();
+        let writer = std::thread::spawn(move || {
+            let mut kept = Vec::new();
+            for i in 0..300 {
+                let name = format!("inst{i}");
+                kept.push(register_in(&writer_dir, &entry(&name)).unwrap());
+            }
+            writer_done.store(true, std::sync::atomic::Ordering::SeqCst);
+            kept
+        });
+        while !done.load(std::sync::atomic::Ordering::SeqCst) {
+            running_in(&dir);
+        }
+        let kept = writer.join().unwrap();
+        assert_eq!(
+            running_in(&dir).len(),
+            300,
+            "a record was removed mid-write"
+        );
+        drop(kept);
+        assert!(running_in(&dir).is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

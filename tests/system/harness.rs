@@ -101,16 +101,32 @@ impl Launch {
 
     /// Waits until every node in `nodes` runs with a pid.
     pub fn wait_running(&mut self, nodes: &[&str]) -> Value {
-        wait_for(&format!("nodes {nodes:?} of {} running", self.name), || {
+        let name = self.name.clone();
+        // What the launcher last said, so a timeout shows which node was not running and why.
+        let mut last = None;
+        let deadline = Instant::now() + PATIENCE;
+        loop {
             if let Ok(Some(status)) = self.child().try_wait() {
-                panic!("the launcher exited early: {status}");
+                panic!("the launcher of {name} exited early: {status}");
             }
-            let s = status(&self.name)?;
-            nodes
-                .iter()
-                .all(|n| node(&s, n).is_some_and(|v| v["state"] == "running" && v["pid"] != 0))
-                .then_some(s)
-        })
+            if let Some(s) = status(&name) {
+                let all = nodes
+                    .iter()
+                    .all(|n| node(&s, n).is_some_and(|v| v["state"] == "running" && v["pid"] != 0));
+                if all {
+                    return s;
+                }
+                last = Some(s);
+            }
+            assert!(
+                Instant::now() < deadline,
+                "timed out waiting for nodes {nodes:?} of {name} running; last status: {}",
+                last.as_ref()
+                    .map_or("none (the launcher never answered)".to_string(), |s| s
+                        .to_string())
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
     }
 
     /// Waits for the launcher to exit by itself and returns its output.
