@@ -99,6 +99,33 @@ pub struct RobotLink {
     pub domain: u16,
     /// Its `cmd_vel` topic, resolved against its namespace (`/cmd_vel`, `/robot/cmd_vel`).
     pub cmd_vel: String,
+    /// Its laser scan topic, resolved (none in records of older launchers).
+    #[serde(default)]
+    pub scan: String,
+    /// Its odometry topic, resolved (none in records of older launchers).
+    #[serde(default)]
+    pub odom: String,
+    /// Whether its DDS traffic stays on 127.0.0.1 (a listener must join the same way).
+    #[serde(default = "loopback_by_default")]
+    pub loopback_only: bool,
+}
+
+fn loopback_by_default() -> bool {
+    true
+}
+
+impl RobotLink {
+    /// Its three topics, for a listener (the recorder, the view); none for a record of an
+    /// older launcher that did not name the scan and odometry topics.
+    pub fn topics(&self) -> Option<predator_controller::ros::tap::LinkTopics> {
+        (!self.scan.is_empty() && !self.odom.is_empty()).then(|| {
+            predator_controller::ros::tap::LinkTopics {
+                cmd_vel: self.cmd_vel.clone(),
+                scan: self.scan.clone(),
+                odom: self.odom.clone(),
+            }
+        })
+    }
 }
 
 /// A controller's parameters that cannot tell its domain.
@@ -158,10 +185,14 @@ pub fn robot_links(
                     })?
             }
         };
+        let resolve = |topic: &str| predator_controller::ros::resolve_topic(&ros2.namespace, topic);
         links.push(RobotLink {
             node: node.name.clone(),
             domain,
-            cmd_vel: predator_controller::ros::resolve_topic(&ros2.namespace, &ros2.cmd_vel_topic),
+            cmd_vel: resolve(&ros2.cmd_vel_topic),
+            scan: resolve(&ros2.scan_topic),
+            odom: resolve(&ros2.odom_topic),
+            loopback_only: ros2.loopback_only,
         });
     }
     Ok(links)
@@ -247,6 +278,9 @@ mod tests {
             node: node.into(),
             domain,
             cmd_vel: topic.into(),
+            scan: "/scan".into(),
+            odom: "/odom".into(),
+            loopback_only: true,
         }
     }
 
@@ -254,11 +288,7 @@ mod tests {
     fn a_per_instance_domain_taken_by_a_running_controller_moves_to_the_next_free_one() {
         let name = "sim";
         let d = per_instance_domain(name);
-        let link = |domain: u16, topic: &str| RobotLink {
-            node: "controller".into(),
-            domain,
-            cmd_vel: topic.into(),
-        };
+        let link = |domain: u16, topic: &str| self::link("controller", domain, topic);
         assert_eq!(free_domain(name, &["/cmd_vel"], &[]), d);
         let next = 1 + d % MAX_PER_INSTANCE_DOMAIN;
         let theirs = [link(d, "/cmd_vel")];

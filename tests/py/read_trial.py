@@ -33,6 +33,9 @@ def main() -> None:
     channels = {}
     images = []
     cnn_json = []
+    cnn_outputs = []
+    commands = []
+    ros = {"twists": [], "scan_rays": [], "odom_quaternion_norms": []}
     error = None
     statistics = None
     attachments = []
@@ -81,6 +84,15 @@ def main() -> None:
                     c["digests"].append(digest(value))
                     if channel.topic.startswith("launcher/"):
                         c["last"] = value
+                    if channel.topic == "cnn/output":
+                        cnn_outputs.append(
+                            {
+                                "origin_t_us": value["stamp"]["origin_t_us"],
+                                "probabilities": value["probabilities"],
+                            }
+                        )
+                    if channel.topic == "controller/state":
+                        commands.append([value["linear_mps"], value["angular_radps"]])
                     if channel.topic == "cnn/input":
                         side = value["side"]
                         cnn_json.append(
@@ -90,7 +102,23 @@ def main() -> None:
                     key = channel.id
                     if key not in decoders:
                         decoders[key] = decoder.decoder_for("cdr", schema)
-                    image = decoders[key](message.data)
+                    decoded = decoders[key](message.data)
+                    name = schema.name if schema else ""
+                    if name == "geometry_msgs/msg/Twist":
+                        ros["twists"].append(
+                            [decoded.linear.x, decoded.linear.y, decoded.angular.z]
+                        )
+                        continue
+                    if name == "sensor_msgs/msg/LaserScan":
+                        ros["scan_rays"].append(len(decoded.ranges))
+                        continue
+                    if name == "nav_msgs/msg/Odometry":
+                        q = decoded.pose.pose.orientation
+                        ros["odom_quaternion_norms"].append(
+                            (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w) ** 0.5
+                        )
+                        continue
+                    image = decoded
                     if image.encoding == "32FC1":
                         n = image.width * image.height
                         values = list(struct.unpack("<%df" % n, bytes(image.data)))
@@ -121,6 +149,9 @@ def main() -> None:
                 "channels": channels,
                 "images": images,
                 "cnn_json": cnn_json,
+                "cnn_outputs": cnn_outputs,
+                "commands": commands,
+                "ros": ros,
                 "statistics": statistics,
                 "attachments": attachments,
                 "metadata": metadata,

@@ -337,3 +337,156 @@ fn a_replayed_trial_feeds_a_fresh_instances_stage_the_recorded_samples_in_order(
         "the accumulator published nothing from the replay"
     );
 }
+
+/// `(origin_t_us, probabilities)` of every `cnn/output` the reader decoded.
+fn cnn_outputs(read: &Value) -> std::collections::BTreeMap<i64, Vec<f64>> {
+    read["cnn_outputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| {
+            let p = o["probabilities"].as_array().unwrap();
+            (
+                o["origin_t_us"].as_i64().unwrap(),
+                p.iter().map(|v| v.as_f64().unwrap()).collect(),
+            )
+        })
+        .collect()
+}
+
+/// A simulated chase, recorded with the ROS 2 topics between its controller and its robot;
+/// then its recorded ground truth replayed into a fresh instance that runs the oracle alone,
+/// whose outputs must be the recorded instance's, input by input.
+#[test]
+fn a_simulated_chase_is_recorded_with_its_ros_topics_and_its_truth_replays_to_the_same_outputs() {
+    let Some(python) = reader() else { return };
+    let a = Scratch::new("rosrec");
+    let trial = a.dir.join("chase.mcap");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/sim-oracle.toml");
+    {
+        let mut launch = Launch::start(
+            &config,
+            &a.name,
+            // A lighter camera for a loaded test machine (the oracle needs only its truth).
+            &["--set", "nodes.sensor.params.camera.render_hz=250"],
+        );
+        launch.wait_running(&["world", "sensor", "oracle", "extractor", "controller"]);
+        // The controller is deciding before the recorder starts.
+        probe(&a.name, "controller/state", 1);
+        let out = record(&a, &trial, &["--duration", "4"]);
+        let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+        for (topic, schema) in [
+            ("/cmd_vel", "geometry_msgs/msg/Twist"),
+            ("/scan", "sensor_msgs/msg/LaserScan"),
+            ("/odom", "nav_msgs/msg/Odometry"),
+        ] {
+            let c = channel(&summary, topic);
+            assert_eq!(c["schema"], schema, "{topic}");
+            assert_eq!(c["encoding"], "cdr", "{topic}");
+            assert!(c["messages"].as_u64().unwrap() > 0, "{topic}: {summary}");
+        }
+    }
+    let read = read_trial(&python, &trial, false);
+    let channels = read["channels"].as_object().unwrap();
+    for topic in ["/cmd_vel", "/scan", "/odom"] {
+        assert_eq!(channels[topic]["schema_encoding"], "ros2msg", "{topic}");
+        assert_eq!(channels[topic]["message_encoding"], "cdr", "{topic}");
+    }
+    // Decoded by the independent reader: every Twist is a command the controller reported
+    // (its state goes out with each Twist), but for the few at the recording's two edges.
+    let commands: Vec<(f32, f32)> = read["commands"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| (c[0].as_f64().unwrap() as f32, c[1].as_f64().unwrap() as f32))
+        .collect();
+    let twists = read["ros"]["twists"].as_array().unwrap();
+    assert_eq!(
+        twists.len() as u64,
+        channels["/cmd_vel"]["count"].as_u64().unwrap()
+    );
+    let unmatched = twists
+        .iter()
+        .filter(|t| {
+            let (x, z) = (t[0].as_f64().unwrap() as f32, t[2].as_f64().unwrap() as f32);
+            assert_eq!(t[1].as_f64().unwrap(), 0.0, "a differential command");
+            !commands.contains(&(x, z))
+        })
+        .count();
+    assert!(
+        unmatched <= 3,
+        "{unmatched} of {} Twists were never reported by the controller",
+        twists.len()
+    );
+    assert!(read["ros"]["scan_rays"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|n| n.as_u64().unwrap() > 100));
+    assert!(read["ros"]["odom_quaternion_norms"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|n| (n.as_f64().unwrap() - 1.0).abs() < 1e-6));
+    let recorded = cnn_outputs(&read);
+    assert!(recorded.len() > 5, "{} oracle outputs", recorded.len());
+
+    // The recorded truth into a fresh oracle: the same outputs for the same inputs.
+    let b = Scratch::new("rosrpl");
+    let cfg = b.write(
+        "b.toml",
+        "name = \"unused\"\n[nodes.oracle]\nstage = \"oracle\"\n",
+    );
+    let mut launch = Launch::start(&cfg, &b.name, &[]);
+    launch.wait_running(&["oracle"]);
+    let seen = b.dir.join("b.mcap");
+    let rec = recorder(&b.name, &seen, &["cnn/output"]);
+    let out = run_ok(&[
+        "replay",
+        trial.to_str().unwrap(),
+        "--name",
+        &b.name,
+        "--services",
+        "truth/labels",
+        "--json",
+    ]);
+    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let truths = summary["published"]["truth/labels"].as_u64().unwrap();
+    assert_eq!(truths, channels["truth/labels"]["count"].as_u64().unwrap());
+    wait_for("the oracle's outputs from the replay", || {
+        let s = status(&b.name)?;
+        let n = node(&s, "oracle")?;
+        (n["samples_out"].as_u64()? > 0 && n["out_rate_hz"].as_f64()? == 0.0).then_some(())
+    });
+    let pid = rustix::process::Pid::from_child(&rec);
+    rustix::process::kill_process(pid, rustix::process::Signal::INT).unwrap();
+    assert!(rec.wait_with_output().unwrap().status.success());
+    let replayed = cnn_outputs(&read_trial(&python, &seen, false));
+    let both: Vec<i64> = replayed
+        .keys()
+        .filter(|t| recorded.contains_key(t))
+        .copied()
+        .collect();
+    // The truths replayed are those recorded; the recorded outputs lack the few answered after
+    // the recording ended.
+    assert!(
+        both.len() + 3 >= recorded.len().min(replayed.len()),
+        "{} recorded, {} replayed, {} in both",
+        recorded.len(),
+        replayed.len(),
+        both.len()
+    );
+    eprintln!(
+        "oracle outputs: {} recorded, {} replayed, {} compared; {} Twists",
+        recorded.len(),
+        replayed.len(),
+        both.len(),
+        twists.len()
+    );
+    for t in &both {
+        assert_eq!(
+            recorded[t], replayed[t],
+            "the outputs for the truth at {t} µs"
+        );
+    }
+}

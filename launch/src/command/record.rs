@@ -21,9 +21,11 @@ use iceoryx2::prelude::ipc;
 use iceoryx2::service::marker::{CustomHeaderMarker, CustomPayloadMarker};
 use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::static_config::message_type_details::TypeVariant;
+use predator_controller::ros::tap::{LinkTopics, RobotTap, RobotTopic};
 use predator_messages::{topic_of, ControlRequest, COMMAND_STATUS};
 use predator_runtime::{clock, Instance};
 
+use crate::ros_domain::RobotLink;
 use crate::trial::json::TopicJson;
 use crate::trial::launcher::{
     config_schema, nodes_of, nodes_schema, LauncherLog, CONFIG_TOPIC, NODES_TOPIC,
@@ -51,6 +53,10 @@ pub struct RecordArgs {
     /// The summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Do not listen to the ROS 2 topics of the instance's controllers (`cmd_vel`, `scan`,
+    /// `odom`), which are recorded by default.
+    #[arg(long)]
+    pub no_ros: bool,
 }
 
 /// Runs `predator record`.
@@ -188,11 +194,24 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
         writer.add_log(NODES_TOPIC, &nodes_schema())?,
         writer.add_log(CONFIG_TOPIC, &config_schema())?,
     );
+    let mut ros_links = Vec::new();
+    let mut not_recorded = Vec::new();
+    if !args.no_ros {
+        for (link, topics) in robot_links(instance) {
+            let mut channels = Vec::new();
+            for t in RobotTopic::ALL {
+                let c = writer
+                    .add_ros(topics.name(t), t.schema_name(), &t.schema())
+                    .with_context(|| format!("{out}: cannot add channel {}", topics.name(t)))?;
+                channels.push((t, c));
+            }
+            ros_links.push((link, topics, channels));
+        }
+    }
     let (jobs, queue) = mpsc::sync_channel::<Job>(QUEUE);
     let watcher = Watcher::start(instance, jobs.clone(), logs);
 
     let mut recorded = Vec::new();
-    let mut not_recorded = Vec::new();
     for topic in &wanted {
         let Some(f) = found
             .iter()
@@ -229,12 +248,29 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
             }),
         }
     }
+    // The robot links once the services are subscribed (that takes a while), so that the
+    // ROS 2 channels start with the others.
+    let mut listeners = Vec::new();
+    for (link, topics, channels) in ros_links {
+        match RosListener::start(&link, &topics, channels, jobs.clone()) {
+            Ok(l) => listeners.push(l),
+            Err(e) => not_recorded.push(NotRecorded {
+                topic: format!("{} {} {}", topics.cmd_vel, topics.scan, topics.odom),
+                why: format!("cannot listen on DDS domain {}: {e:#}", link.domain),
+            }),
+        }
+    }
     let names: Vec<&str> = recorded.iter().map(|r| r.topic.as_str()).collect();
+    let heard: Vec<String> = listeners
+        .iter()
+        .map(|l| format!(" and ROS 2 {} on domain {}", l.names.join(" "), l.domain))
+        .collect();
     eprintln!(
-        "record: recording {} services of instance `{}` into {out}: {}",
+        "record: recording {} services of instance `{}` into {out}: {}{}",
         recorded.len(),
         instance.name(),
-        names.join(", ")
+        names.join(", "),
+        heard.concat()
     );
     let progress = !args.json && std::io::stderr().is_terminal();
     let writing = {
@@ -267,6 +303,11 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
             break "signal";
         }
     };
+    // The robot links first: what a controller reported with a Twist heard is then still
+    // taken from its service below.
+    for l in listeners {
+        l.stop();
+    }
     // What arrived during the last wait.
     drain(&recorded, &jobs, &mut taken)?;
     watcher.stop();
@@ -311,12 +352,14 @@ enum Job {
         header: Vec<u8>,
         payload: Vec<u8>,
     },
-    /// A message of a launcher channel.
+    /// A message of a channel of the recorder's own (the launcher's log, a ROS 2 topic).
     Log {
         channel: LogChannel,
         now_ns: u64,
         data: Vec<u8>,
     },
+    /// Messages of a ROS 2 channel heard but not queued: the writer was behind.
+    Drops { channel: LogChannel, count: u64 },
 }
 
 /// The writer thread: encodes and writes every job until the senders are gone, then finishes the
@@ -353,6 +396,7 @@ fn write_jobs(
             }) => writer
                 .log(channel, now_ns, &data)
                 .with_context(|| format!("{out}: cannot write the launcher's state"))?,
+            Ok(Job::Drops { channel, count }) => writer.count_drops(channel, count),
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
@@ -486,6 +530,120 @@ impl Watcher {
     }
 
     /// Stops the thread and waits for it (at most one status request).
+    fn stop(mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The robot links of the running instance's controllers that a listener can join (records of
+/// older launchers lack the scan and odometry topics).
+fn robot_links(instance: &Instance) -> Vec<(RobotLink, LinkTopics)> {
+    crate::registry::running()
+        .into_iter()
+        .find(|e| e.name == instance.name())
+        .map(|e| e.robot_links)
+        .unwrap_or_default()
+        .into_iter()
+        .filter_map(|l| l.topics().map(|t| (l, t)))
+        .collect()
+}
+
+/// A thread listening to one robot link: each message it hears is queued for the writer in
+/// CDR, with its receive time on the recorder's clock, so that it lines up with the iceoryx2
+/// channels. A message the queue has no room for is counted as a drop of its channel.
+struct RosListener {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    domain: u16,
+    names: Vec<String>,
+}
+
+impl RosListener {
+    /// Joins the link's domain on a thread of its own (a ROS 2 node is not `Send`) and returns
+    /// once it listens, or with why it cannot.
+    fn start(
+        link: &RobotLink,
+        topics: &LinkTopics,
+        channels: Vec<(RobotTopic, LogChannel)>,
+        jobs: mpsc::SyncSender<Job>,
+    ) -> anyhow::Result<Self> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let stopped = Arc::clone(&stop);
+        let (domain, loopback_only) = (link.domain, link.loopback_only);
+        let node_name = format!("predator_record_{}", std::process::id());
+        let (ready, up) = mpsc::channel::<Result<(), String>>();
+        let link_topics = topics.clone();
+        let thread = std::thread::spawn(move || {
+            let mut tap = match RobotTap::connect(domain, loopback_only, &link_topics, &node_name) {
+                Ok(t) => t,
+                Err(e) => {
+                    let _ = ready.send(Err(e.to_string()));
+                    return;
+                }
+            };
+            let _ = ready.send(Ok(()));
+            let channel_of = |t: RobotTopic| {
+                channels
+                    .iter()
+                    .find(|(topic, _)| *topic == t)
+                    .map(|(_, c)| *c)
+            };
+            let mut drops: Vec<(LogChannel, u64)> = Vec::new();
+            let mut heard = Vec::new();
+            while !stopped.load(Ordering::Relaxed) {
+                heard.clear();
+                tap.wait(Duration::from_millis(100), &mut heard);
+                let now_ns = clock::now_host_ns();
+                for h in heard.drain(..) {
+                    let Some(channel) = channel_of(h.topic()) else {
+                        continue;
+                    };
+                    let job = Job::Log {
+                        channel,
+                        now_ns,
+                        data: h.to_cdr(),
+                    };
+                    match jobs.try_send(job) {
+                        Ok(()) => {}
+                        Err(mpsc::TrySendError::Full(_)) => {
+                            match drops.iter_mut().find(|(c, _)| *c == channel) {
+                                Some((_, n)) => *n += 1,
+                                None => drops.push((channel, 1)),
+                            }
+                        }
+                        Err(mpsc::TrySendError::Disconnected(_)) => return,
+                    }
+                }
+            }
+            for (channel, count) in drops {
+                let _ = jobs.send(Job::Drops { channel, count });
+            }
+        });
+        match up.recv() {
+            Ok(Ok(())) => Ok(Self {
+                stop,
+                thread: Some(thread),
+                domain,
+                names: RobotTopic::ALL
+                    .iter()
+                    .map(|t| topics.name(*t).to_string())
+                    .collect(),
+            }),
+            Ok(Err(e)) => {
+                let _ = thread.join();
+                Err(anyhow!(e))
+            }
+            Err(_) => {
+                let _ = thread.join();
+                bail!("the listener thread ended before it listened")
+            }
+        }
+    }
+
+    /// Stops the thread (within one wait) and waits for it.
     fn stop(mut self) {
         self.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.thread.take() {

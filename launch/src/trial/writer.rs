@@ -84,7 +84,7 @@ struct Recorded {
     publishers: HashMap<u128, SeqTracker>,
 }
 
-/// A channel of the recorder's own messages.
+/// A channel the recorder writes itself: the launcher's log, the ROS 2 topics it heard.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LogChannel(usize);
 
@@ -214,7 +214,33 @@ impl<W: Write + Seek> TrialWriter<W> {
         Ok(LogChannel(c))
     }
 
-    /// Writes one JSON message on a log channel, logged and published at `now_ns`.
+    /// Adds a channel of ROS 2 messages heard on a robot link, as rosbag2 writes one: the
+    /// `ros2msg` schema `schema` of the type `schema_name`, CDR messages. Written with
+    /// [`Self::log`].
+    pub fn add_ros(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema: &str,
+    ) -> Result<LogChannel, mcap::McapError> {
+        let c = self.channel(
+            topic,
+            schema_name,
+            "ros2msg",
+            schema.as_bytes(),
+            "cdr",
+            &BTreeMap::new(),
+        )?;
+        Ok(LogChannel(c))
+    }
+
+    /// Counts `n` messages of `channel` that the recorder heard but could not keep up with.
+    pub fn count_drops(&mut self, channel: LogChannel, n: u64) {
+        self.channels[channel.0].counts.drops += n;
+    }
+
+    /// Writes one message (JSON, or CDR on a ROS 2 channel) on a channel of the recorder's
+    /// own, logged and published at `now_ns`.
     pub fn log(
         &mut self,
         channel: LogChannel,

@@ -18,6 +18,8 @@ use ros2_client::{
 };
 use serde::{Deserialize, Serialize};
 
+pub mod tap;
+
 /// Message types of the ROS 2 interfaces the controller speaks, laid out as their IDL.
 pub mod msg {
     use serde::{Deserialize, Serialize};

@@ -4,6 +4,7 @@
 use std::time::{Duration, Instant};
 
 use predator_controller::ros::msg::{LaserScan, Odometry, Quaternion};
+use predator_controller::ros::tap::{Heard, LinkTopics, RobotTap};
 use predator_controller::ros::{ControllerLink, RobotLink, Ros2Params};
 
 /// A domain of its own for this test process (and the next one for the second test), so
@@ -34,6 +35,12 @@ fn controller_and_robot_exchange_twist_scan_and_odometry_on_loopback() {
     };
     let controller = ControllerLink::connect(&params).unwrap();
     let mut robot = RobotLink::connect(&params, domain, "test_robot").unwrap();
+    let topics = LinkTopics {
+        cmd_vel: "/robot/cmd_vel".into(),
+        scan: "/robot/scan".into(),
+        odom: "/robot/odom".into(),
+    };
+    let mut tap = RobotTap::connect(domain, true, &topics, "test_listener").unwrap();
 
     let scan = LaserScan {
         angle_min: -1.0,
@@ -71,6 +78,35 @@ fn controller_and_robot_exchange_twist_scan_and_odometry_on_loopback() {
     });
     assert_eq!((twist.linear.x, twist.angular.z), (1.25, -0.5));
     assert_eq!((twist.linear.y, twist.angular.x), (0.0, 0.0));
+
+    // The listener heard all three, values intact, without taking part.
+    let mut heard = Vec::new();
+    let mut seen = [false; 3];
+    wait_for("the listener hearing all three topics", || {
+        robot.send_scan(scan.clone()).unwrap();
+        robot.send_odom(odom.clone()).unwrap();
+        controller.send(1.25, -0.5).unwrap();
+        heard.clear();
+        tap.wait(Duration::from_millis(50), &mut heard);
+        for h in &heard {
+            match h {
+                Heard::CmdVel(t) => {
+                    assert_eq!((t.linear.x, t.angular.z), (1.25, -0.5));
+                    seen[0] = true;
+                }
+                Heard::Scan(s) => {
+                    assert_eq!(s.ranges[..2], scan.ranges[..2]);
+                    seen[1] = true;
+                }
+                Heard::Odom(o) => {
+                    assert!((o.pose.pose.orientation.yaw() - 0.75).abs() < 1e-12);
+                    seen[2] = true;
+                }
+            }
+        }
+        seen.iter().all(|s| *s).then_some(())
+    });
+    assert_eq!(tap.read_errors(), 0);
 }
 
 #[test]
