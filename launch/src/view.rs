@@ -16,8 +16,10 @@ use ratatui::buffer::Buffer;
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
+use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Block, Paragraph};
+use ratatui::widgets::canvas::{Canvas, Points};
+use ratatui::widgets::{Block, Paragraph, Wrap};
 use ratatui::Frame;
 
 use predator_messages::{
@@ -45,10 +47,64 @@ pub struct ViewState {
     pub position: Option<PreyPosition>,
     /// The newest controller state.
     pub controller: Option<ControllerState>,
+    /// The newest laser scan heard on the robot link.
+    pub scan: Option<ScanPicture>,
+    /// Why there is no scan to show (no controller, the link cannot be joined), if one is
+    /// known.
+    pub scan_note: Option<String>,
     /// Every node as the launcher reported it last.
     pub nodes: Vec<NodeStatus>,
     /// Why the launcher's status is missing or old (it did not answer, it stopped).
     pub status_note: Option<String>,
+}
+
+/// A laser scan as the view draws it: rays counter-clockwise from `angle_min_rad`, 0 rad
+/// straight ahead.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ScanPicture {
+    /// Angle of the first ray in rad.
+    pub angle_min_rad: f32,
+    /// Angle between rays in rad.
+    pub angle_increment_rad: f32,
+    /// Shortest valid range in m.
+    pub range_min_m: f32,
+    /// Longest valid range in m.
+    pub range_max_m: f32,
+    /// Ranges in m (outside the valid range: no return).
+    pub ranges_m: Vec<f32>,
+    /// Host time it arrived (`CLOCK_MONOTONIC`, ns).
+    pub received_host_ns: u64,
+}
+
+/// Half the width of the laser picture's square, in m: the room around the robot that
+/// matters for its avoidance.
+pub const SCAN_VIEW_M: f64 = 4.0;
+
+impl ScanPicture {
+    /// The valid returns as points in the view's frame (m): the robot at the origin, ahead up,
+    /// its left on the left.
+    pub fn points(&self) -> Vec<(f64, f64)> {
+        self.ranges_m
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.is_finite() && **r >= self.range_min_m && **r <= self.range_max_m)
+            .map(|(i, r)| {
+                let a =
+                    f64::from(self.angle_min_rad) + i as f64 * f64::from(self.angle_increment_rad);
+                let r = f64::from(*r);
+                (-r * a.sin(), r * a.cos())
+            })
+            .collect()
+    }
+
+    /// The nearest valid return in m.
+    pub fn nearest_m(&self) -> Option<f32> {
+        self.ranges_m
+            .iter()
+            .copied()
+            .filter(|r| r.is_finite() && *r >= self.range_min_m && *r <= self.range_max_m)
+            .min_by(f32::total_cmp)
+    }
 }
 
 impl ViewState {
@@ -84,17 +140,17 @@ pub fn quits(key: &KeyEvent) -> bool {
 /// Draws `state` over the whole frame.
 pub fn render(frame: &mut Frame<'_>, state: &ViewState) {
     let node_rows = u16::try_from(state.nodes.len().max(1)).unwrap_or(u16::MAX);
-    let [title, top, nodes] = Layout::vertical([
+    let [title, top, bottom] = Layout::vertical([
         Constraint::Length(1),
         Constraint::Length(20),
-        Constraint::Length(node_rows.saturating_add(3)),
+        Constraint::Length(node_rows.saturating_add(3).max(LASER_ROWS)),
     ])
     .areas(frame.area());
     frame.render_widget(
         Paragraph::new(Line::from(vec![
             Span::styled("predator view", Style::new().add_modifier(Modifier::BOLD)),
             Span::raw(format!(
-                " · instance `{}` · q or Ctrl-C quits · the laser scan is on ROS 2, not shown",
+                " · instance `{}` · q or Ctrl-C quits",
                 state.instance
             )),
         ])),
@@ -112,7 +168,61 @@ pub fn render(frame: &mut Frame<'_>, state: &ViewState) {
         Layout::vertical([Constraint::Length(9), Constraint::Min(9)]).areas(right);
     render_position(frame, position, state);
     render_controller(frame, controller, state);
+    let [nodes, laser] =
+        Layout::horizontal([Constraint::Min(60), Constraint::Length(LASER_COLUMNS)]).areas(bottom);
     render_nodes(frame, nodes, state);
+    render_laser(frame, laser, state);
+}
+
+/// Size of the laser panel, borders included.
+const LASER_COLUMNS: u16 = 30;
+const LASER_ROWS: u16 = 12;
+
+/// The newest scan around the robot, ahead up, [`SCAN_VIEW_M`] to each side, in braille dots
+/// (2 x 4 per cell, which every UTF-8 terminal shows), the robot a `▲` at the centre.
+fn render_laser(frame: &mut Frame<'_>, area: Rect, state: &ViewState) {
+    let Some(scan) = &state.scan else {
+        let note = state
+            .scan_note
+            .clone()
+            .unwrap_or_else(|| "waiting for a scan".to_string());
+        frame.render_widget(
+            Paragraph::new(note)
+                .wrap(Wrap { trim: true })
+                .block(Block::bordered().title(" Laser ")),
+            area,
+        );
+        return;
+    };
+    let nearest = scan
+        .nearest_m()
+        .map_or("-".to_string(), |r| format!("{r:.2} m"));
+    let title = format!(
+        " Laser ±{SCAN_VIEW_M:.0} m · {nearest}{} ",
+        state.age_note(scan.received_host_ns)
+    );
+    // A cell is about twice as tall as it is wide: the x span follows the panel's shape so
+    // that a circle stays round.
+    let inner = Block::bordered().inner(area);
+    let aspect = if inner.height == 0 {
+        1.0
+    } else {
+        f64::from(inner.width) / (2.0 * f64::from(inner.height))
+    };
+    let points = scan.points();
+    let canvas = Canvas::default()
+        .block(Block::bordered().title(title))
+        .marker(Marker::Braille)
+        .x_bounds([-SCAN_VIEW_M * aspect, SCAN_VIEW_M * aspect])
+        .y_bounds([-SCAN_VIEW_M, SCAN_VIEW_M])
+        .paint(move |ctx| {
+            ctx.draw(&Points {
+                coords: &points,
+                color: Color::Yellow,
+            });
+            ctx.print(0.0, 0.0, Span::styled("▲", Style::new().fg(Color::Cyan)));
+        });
+    frame.render_widget(canvas, area);
 }
 
 /// Grey level of `v` (0..=1) in the 256-colour palette's grey ramp (232 black .. 255 white),
@@ -343,7 +453,7 @@ fn render_nodes(frame: &mut Frame<'_>, area: Rect, state: &ViewState) {
         None => " Nodes ".to_string(),
     };
     let header = format!(
-        "{:<14} {:<12} {:<12} {:>8} {:>8} {:>7} {:>6} {:>10} {:>10}",
+        "{:<14} {:<11} {:<12} {:>7} {:>7} {:>6} {:>5} {:>9} {:>9}",
         "NODE", "STAGE", "STATE", "IN/s", "OUT/s", "DROPS", "STALE", "P50 LAT", "P99 LAT"
     );
     let mut lines = vec![Line::styled(
@@ -361,7 +471,7 @@ fn render_nodes(frame: &mut Frame<'_>, area: Rect, state: &ViewState) {
             }
         };
         let text = format!(
-            "{:<14} {:<12} {:<12} {:>8} {:>8} {:>7} {:>6} {:>10} {:>10}",
+            "{:<14} {:<11} {:<12} {:>7} {:>7} {:>6} {:>5} {:>9} {:>9}",
             l.node,
             l.stage,
             l.state,
@@ -477,6 +587,18 @@ mod tests {
             output: Some(output),
             position: Some(position),
             controller: Some(controller),
+            // A wall 2 m ahead, across the front half.
+            scan: Some(ScanPicture {
+                angle_min_rad: -1.2,
+                angle_increment_rad: 0.02,
+                range_min_m: 0.05,
+                range_max_m: 30.0,
+                ranges_m: (0..120)
+                    .map(|i| 2.0 / (-1.2f32 + i as f32 * 0.02).cos())
+                    .collect(),
+                received_host_ns: 4_900_000_000,
+            }),
+            scan_note: None,
             nodes: vec![
                 node("sensor", "sensor", NODE_RUNNING),
                 node("extractor", "extractor", NODE_RUNNING),
@@ -506,9 +628,82 @@ mod tests {
         }
     }
 
+    /// The rows of the laser panel: the last `LASER_COLUMNS` columns of the rows from its
+    /// title down.
+    fn laser_rows(screen: &str) -> Vec<String> {
+        let lines: Vec<&str> = screen.lines().collect();
+        let top = lines.iter().position(|l| l.contains(" Laser")).unwrap();
+        lines[top..top + usize::from(LASER_ROWS)]
+            .iter()
+            .map(|l| {
+                let chars: Vec<char> = l.chars().collect();
+                chars[chars.len() - usize::from(LASER_COLUMNS)..]
+                    .iter()
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_laser_scan_is_drawn_around_the_robot_ahead_up() {
+        let (screen, _) = draw(&full_state(), 120, 34);
+        let rows = laser_rows(&screen);
+        assert!(
+            rows[0].contains("Laser ±4 m · 2.00 m"),
+            "{}",
+            rows.join("\n")
+        );
+        let braille = |r: &String| {
+            r.chars()
+                .filter(|c| ('\u{2801}'..='\u{28ff}').contains(c))
+                .count()
+        };
+        let robot = rows
+            .iter()
+            .position(|r| r.contains('▲'))
+            .expect("the robot");
+        let above: usize = rows[1..robot].iter().map(braille).sum();
+        let below: usize = rows[robot + 1..].iter().map(braille).sum();
+        // The wall is 2 m ahead (half way to the top), and there is nothing behind.
+        assert!(above > 10, "{}", rows.join("\n"));
+        assert_eq!(below, 0, "{}", rows.join("\n"));
+        let wall = rows.iter().position(|r| braille(r) > 5).unwrap();
+        assert!(wall > 1 && wall < robot - 1, "{}", rows.join("\n"));
+    }
+
+    #[test]
+    fn without_a_scan_the_laser_panel_says_why() {
+        let mut state = full_state();
+        state.scan = None;
+        state.scan_note = Some("no controller in this instance".into());
+        let (screen, _) = draw(&state, 120, 34);
+        assert!(screen.contains("no controller in this"), "{screen}");
+        state.scan_note = None;
+        let (screen, _) = draw(&state, 120, 34);
+        assert!(screen.contains("waiting for a scan"), "{screen}");
+    }
+
+    #[test]
+    fn scan_points_skip_rays_without_a_return_and_put_the_left_on_the_left() {
+        let scan = ScanPicture {
+            angle_min_rad: -std::f32::consts::FRAC_PI_2,
+            angle_increment_rad: std::f32::consts::FRAC_PI_2,
+            range_min_m: 0.1,
+            range_max_m: 10.0,
+            ranges_m: vec![1.0, f32::INFINITY, 2.0, 0.01],
+            received_host_ns: 0,
+        };
+        let p = scan.points();
+        assert_eq!(p.len(), 2);
+        // -90 degrees is the robot's right: +x on the screen; +90 its left.
+        assert!((p[0].0 - 1.0).abs() < 1e-6 && p[0].1.abs() < 1e-6, "{p:?}");
+        assert!((p[1].0 + 2.0).abs() < 1e-6 && p[1].1.abs() < 1e-6, "{p:?}");
+        assert_eq!(scan.nearest_m(), Some(1.0));
+    }
+
     #[test]
     fn an_empty_state_says_what_it_waits_for() {
-        let (screen, _) = draw(&ViewState::new("sim"), 110, 32);
+        let (screen, _) = draw(&ViewState::new("sim"), 120, 34);
         for topic in [
             "cnn/input",
             "cnn/output",
@@ -526,7 +721,7 @@ mod tests {
 
     #[test]
     fn the_cnn_input_is_drawn_as_half_blocks_in_grey() {
-        let (screen, buffer) = draw(&full_state(), 110, 32);
+        let (screen, buffer) = draw(&full_state(), 120, 34);
         let rows: Vec<&str> = screen.lines().filter(|l| l.contains('▀')).collect();
         assert_eq!(rows.len(), 18, "{screen}");
         assert!(
@@ -550,7 +745,7 @@ mod tests {
 
     #[test]
     fn the_ten_outputs_are_named_bars_with_the_winner_longest() {
-        let (screen, _) = draw(&full_state(), 110, 32);
+        let (screen, _) = draw(&full_state(), 120, 34);
         for name in CNN_OUTPUT_NAMES {
             assert!(screen.contains(&format!("{name:<4} ")), "{name}: {screen}");
         }
@@ -570,7 +765,7 @@ mod tests {
 
     #[test]
     fn the_angle_distance_and_the_controllers_decision_are_shown() {
-        let (screen, _) = draw(&full_state(), 110, 32);
+        let (screen, _) = draw(&full_state(), 120, 34);
         for text in [
             "angle    120.0° (raw 118.0)",
             "bearing  -13.5°",
@@ -595,14 +790,14 @@ mod tests {
             c.fsm_state = FSM_SAFE_STOP;
             c.stop_reason = STOP_PERCEPTION_DEAD;
         }
-        let (screen, _) = draw(&state, 110, 32);
+        let (screen, _) = draw(&state, 120, 34);
         assert!(screen.contains("state    safe_stop"), "{screen}");
         assert!(screen.contains("stop     perception_dead"), "{screen}");
     }
 
     #[test]
     fn each_node_shows_its_state_rates_drops_and_latency() {
-        let (screen, _) = draw(&full_state(), 110, 32);
+        let (screen, _) = draw(&full_state(), 120, 34);
         let row = |name: &str| {
             screen
                 .lines()
@@ -620,9 +815,9 @@ mod tests {
     #[test]
     fn old_samples_are_marked_stale() {
         let state = full_state().with_published(1_000_000_000);
-        let (screen, _) = draw(&state, 110, 32);
+        let (screen, _) = draw(&state, 120, 34);
         assert!(screen.contains("stale 4.0 s"), "{screen}");
-        let (fresh, _) = draw(&full_state(), 110, 32);
+        let (fresh, _) = draw(&full_state(), 120, 34);
         assert!(!fresh.contains("stale"), "{fresh}");
     }
 
@@ -632,7 +827,7 @@ mod tests {
         if let Some(i) = state.input.as_mut() {
             i.side = 500;
         }
-        let (screen, _) = draw(&state, 110, 32);
+        let (screen, _) = draw(&state, 120, 34);
         assert!(screen.contains("malformed: side 500"), "{screen}");
     }
 

@@ -70,7 +70,7 @@ impl Drop for Tmux {
 }
 
 /// The view of the shipped simulation shows every node by name and the controller's FSM state,
-/// draws the CNN input, and `q` or Ctrl-C ends it with exit status 0 and the terminal given
+/// draws the CNN input and the laser scan heard on ROS 2, and `q` or Ctrl-C ends it with exit status 0 and the terminal given
 /// back (no alternate screen left on).
 #[test]
 fn the_view_in_a_terminal_shows_the_nodes_and_the_fsm_state_and_q_restores_it() {
@@ -106,7 +106,10 @@ fn the_view_in_a_terminal_shows_the_nodes_and_the_fsm_state_and_q_restores_it() 
                 .iter()
                 .any(|f| screen.contains(&format!("state    {f}")));
             let all = nodes.iter().all(|n| screen.contains(&format!("│{n:<14} ")));
-            (fsm && all && screen.contains('▀')).then_some(screen)
+            // The CNN input in half blocks, and the laser scan in braille dots.
+            let laser = screen.contains("Laser ±")
+                && screen.chars().any(|c| ('\u{2801}'..='\u{28ff}').contains(&c));
+            (fsm && all && laser && screen.contains('▀')).then_some(screen)
         });
         assert!(screen.contains("running"), "{screen}");
         assert_eq!(

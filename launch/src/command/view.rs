@@ -1,9 +1,12 @@
 //! `predator view`: a live terminal picture of a running instance (the CNN input, the ten
-//! outputs, the prey's angle and distance, the controller's decision, every node's counters).
+//! outputs, the prey's angle and distance, the controller's decision, the laser scan around the
+//! robot, every node's counters).
 //!
 //! It attaches as the probe does: a late joiner that opens the topics' services without asking
 //! for any QoS, with a small buffer, on services whose publishers overwrite the oldest sample
 //! when a reader falls behind, so it can never slow a stage; it publishes and notifies nothing.
+//! The scan is heard on the controller's ROS 2 domain by a best-effort listener
+//! ([`predator_controller::ros::tap`]), which a reliable or best-effort writer never waits for.
 //! What it draws is [`crate::view::render`] of a [`ViewState`]; this module only fills the state
 //! and runs the terminal.
 
@@ -14,13 +17,14 @@ use anyhow::{anyhow, bail, Context};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{ipc, Node, ServiceName};
 use iceoryx2::service::port_factory::PortFactory as _;
+use predator_controller::ros::tap::{Heard, RobotTap};
 use predator_messages::{
     topic, CnnInput, CnnOutput, ControlRequest, ControllerState, PreyPosition, COMMAND_STATUS,
 };
 use predator_runtime::{clock, Instance, Payload};
 use ratatui::crossterm::event::{self, Event};
 
-use crate::view::{quits, render, ViewState};
+use crate::view::{quits, render, ScanPicture, ViewState};
 
 /// Buffer the view asks for (at most the service's): it shows the newest sample only.
 const VIEW_BUFFER: usize = 4;
@@ -106,6 +110,9 @@ struct Sources {
     output: Latest<CnnOutput>,
     position: Latest<PreyPosition>,
     controller: Latest<ControllerState>,
+    /// The listener on the first controller's robot link, or why there is none.
+    laser: Result<RobotTap, String>,
+    heard: Vec<Heard>,
     asked: Option<Instant>,
 }
 
@@ -116,7 +123,27 @@ impl Sources {
             output: Latest::new(instance, topic::CNN_OUTPUT.name)?,
             position: Latest::new(instance, topic::PREY_POSITION.name)?,
             controller: Latest::new(instance, topic::CONTROLLER_STATE.name)?,
+            laser: listen(instance),
+            heard: Vec::new(),
             asked: None,
+        })
+    }
+
+    /// The newest scan the listener heard since the last frame.
+    fn newest_scan(&mut self) -> Option<ScanPicture> {
+        let tap = self.laser.as_mut().ok()?;
+        self.heard.clear();
+        tap.wait(Duration::ZERO, &mut self.heard);
+        self.heard.iter().rev().find_map(|h| match h {
+            Heard::Scan(s) => Some(ScanPicture {
+                angle_min_rad: s.angle_min,
+                angle_increment_rad: s.angle_increment,
+                range_min_m: s.range_min,
+                range_max_m: s.range_max,
+                ranges_m: s.ranges.clone(),
+                received_host_ns: clock::now_host_ns(),
+            }),
+            _ => None,
         })
     }
 
@@ -133,6 +160,10 @@ impl Sources {
         self.position.newest(node, |m| state.position = Some(*m))?;
         self.controller
             .newest(node, |m| state.controller = Some(*m))?;
+        if let Some(scan) = self.newest_scan() {
+            state.scan = Some(scan);
+        }
+        state.scan_note = self.laser.as_ref().err().cloned();
         if self.asked.is_none_or(|t| t.elapsed() >= STATUS_EVERY) {
             self.asked = Some(Instant::now());
             let request = ControlRequest {
@@ -189,6 +220,26 @@ pub fn run(args: &ViewArgs) -> anyhow::Result<()> {
         crate::cleanup::finish(&instance)?;
     }
     result
+}
+
+/// A listener on the robot link of the instance's first controller (the laser scan is on
+/// ROS 2, not on iceoryx2), joined as that controller joins its domain (loopback only when it
+/// is); or why there is none.
+fn listen(instance: &Instance) -> Result<RobotTap, String> {
+    let links = crate::registry::running()
+        .into_iter()
+        .find(|e| e.name == instance.name())
+        .map(|e| e.robot_links)
+        .unwrap_or_default();
+    let Some(link) = links.first() else {
+        return Err("no controller in this instance: no robot link to listen to".into());
+    };
+    let Some(topics) = link.topics() else {
+        return Err("the launcher is older than the view: restart it to see the scan".into());
+    };
+    let name = format!("predator_view_{}", std::process::id());
+    RobotTap::connect(link.domain, link.loopback_only, &topics, &name)
+        .map_err(|e| format!("cannot listen on DDS domain {}: {e}", link.domain))
 }
 
 /// Whether the launcher of `instance` runs.
