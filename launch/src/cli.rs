@@ -45,7 +45,8 @@ pub enum Command {
     /// Record services of a running instance (default: every predator topic it has) into one
     /// MCAP file that Foxglove and the `mcap` tools read: each service a JSON channel with a
     /// JSON Schema from its layout, CNN inputs and APS frames also as sensor_msgs/msg/Image, the
-    /// launch config attached. A late joiner like the probe: it never slows a stage; samples it
+    /// controllers' ROS 2 topics (cmd_vel, scan, odom) as rosbag2 writes them, the launch
+    /// config attached. A late joiner like the probe: it never slows a stage; samples it
     /// missed are counted per channel. Ends on Ctrl-C, SIGTERM, --duration or when the instance
     /// stops, with a summary (--json for scripts). A recorder killed with `kill -9` leaves a file
     /// readable up to its last chunk (chunks close every second).

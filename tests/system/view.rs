@@ -108,7 +108,9 @@ fn the_view_in_a_terminal_shows_the_nodes_and_the_fsm_state_and_q_restores_it() 
             let all = nodes.iter().all(|n| screen.contains(&format!("│{n:<14} ")));
             // The CNN input in half blocks, and the laser scan in braille dots.
             let laser = screen.contains("Laser ±")
-                && screen.chars().any(|c| ('\u{2801}'..='\u{28ff}').contains(&c));
+                && screen
+                    .chars()
+                    .any(|c| ('\u{2801}'..='\u{28ff}').contains(&c));
             (fsm && all && laser && screen.contains('▀')).then_some(screen)
         });
         assert!(screen.contains("running"), "{screen}");

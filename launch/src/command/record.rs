@@ -5,8 +5,9 @@
 //! overwrites the oldest sample of a reader that falls behind, and what the recorder lost that
 //! way shows as gaps in the publisher's `seq`, counted per channel. The main thread only takes
 //! samples and queues copies; a writer thread encodes and compresses them, and a third asks the
-//! launcher for its nodes' states, so neither slows the draining. The file's contents are
-//! [`crate::trial`]'s.
+//! launcher for its nodes' states, so neither slows the draining. One more thread per controller
+//! listens to its robot link on ROS 2 (`cmd_vel`, `scan`, `odom`, best effort, so no writer
+//! waits for it) and queues what it hears in CDR. The file's contents are [`crate::trial`]'s.
 
 use std::collections::BTreeMap;
 use std::io::{BufWriter, IsTerminal};
