@@ -58,6 +58,24 @@ pub struct RecordArgs {
     /// `odom`), which are recorded by default.
     #[arg(long)]
     pub no_ros: bool,
+    /// Niceness of the threads that encode, compress and listen to ROS 2 (0..=19): the
+    /// scheduler gives the stages the CPU first, and the recorder works in what is left (what
+    /// it then cannot keep up with is counted as drops). 0 competes with the stages as equals.
+    #[arg(long, value_name = "N", default_value_t = 10, value_parser = clap::value_parser!(i32).range(0..=19))]
+    pub nice: i32,
+}
+
+/// Lowers the calling thread's priority to `nice` (Linux schedules threads one by one, so the
+/// thread that takes the samples keeps the process's priority). A refusal only costs the
+/// stages some CPU: it is logged, not fatal.
+fn background(nice: i32) {
+    if nice == 0 {
+        return;
+    }
+    let tid = rustix::thread::gettid();
+    if let Err(e) = rustix::process::setpriority_process(Some(tid), nice) {
+        tracing::warn!(nice, error = %e, "cannot lower the recorder thread's priority");
+    }
 }
 
 /// Runs `predator record`.
@@ -253,7 +271,7 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
     // ROS 2 channels start with the others.
     let mut listeners = Vec::new();
     for (link, topics, channels) in ros_links {
-        match RosListener::start(&link, &topics, channels, jobs.clone()) {
+        match RosListener::start(&link, &topics, channels, jobs.clone(), args.nice) {
             Ok(l) => listeners.push(l),
             Err(e) => not_recorded.push(NotRecorded {
                 topic: format!("{} {} {}", topics.cmd_vel, topics.scan, topics.odom),
@@ -276,7 +294,11 @@ fn record(instance: &Instance, args: &RecordArgs) -> anyhow::Result<RecordSummar
     let progress = !args.json && std::io::stderr().is_terminal();
     let writing = {
         let out = out.clone();
-        std::thread::spawn(move || write_jobs(writer, &queue, &out))
+        let nice = args.nice;
+        std::thread::spawn(move || {
+            background(nice);
+            write_jobs(writer, &queue, &out)
+        })
     };
     let start = Instant::now();
     let mut last_look = Instant::now();
@@ -570,6 +592,7 @@ impl RosListener {
         topics: &LinkTopics,
         channels: Vec<(RobotTopic, LogChannel)>,
         jobs: mpsc::SyncSender<Job>,
+        nice: i32,
     ) -> anyhow::Result<Self> {
         let stop = Arc::new(AtomicBool::new(false));
         let stopped = Arc::clone(&stop);
@@ -578,6 +601,7 @@ impl RosListener {
         let (ready, up) = mpsc::channel::<Result<(), String>>();
         let link_topics = topics.clone();
         let thread = std::thread::spawn(move || {
+            background(nice);
             let mut tap = match RobotTap::connect(domain, loopback_only, &link_topics, &node_name) {
                 Ok(t) => t,
                 Err(e) => {
@@ -659,4 +683,25 @@ fn realtime_minus_monotonic_ns(monotonic_ns: u64) -> i128 {
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as i128);
     realtime - i128::from(monotonic_ns)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_background_thread_runs_at_the_niceness_asked_and_the_others_keep_theirs() {
+        let own = rustix::process::getpriority_process(Some(rustix::thread::gettid())).unwrap();
+        let nice = std::thread::spawn(|| {
+            background(12);
+            rustix::process::getpriority_process(Some(rustix::thread::gettid())).unwrap()
+        })
+        .join()
+        .unwrap();
+        // Raising one's niceness is always allowed (lowering it needs root: a test run already
+        // nicer than 12 may keep its own).
+        assert!(nice == 12 || (own > 12 && nice == own), "{own} -> {nice}");
+        let after = rustix::process::getpriority_process(Some(rustix::thread::gettid())).unwrap();
+        assert_eq!(after, own);
+    }
 }
