@@ -10,6 +10,7 @@ mod chase;
 mod cli;
 mod config_errors;
 mod control;
+mod inferencer;
 mod isolation;
 mod latency;
 mod pipeline;
