@@ -196,6 +196,15 @@ pub fn pid_of(status: &Value, n: &str) -> u64 {
     node(status, n).and_then(|v| v["pid"].as_u64()).unwrap_or(0)
 }
 
+/// `predator replay TRIAL --name NAME --json EXTRA...` to completion: its summary.
+pub fn replay(name: &str, trial: &Path, extra: &[&str]) -> Value {
+    let trial = trial.to_str().unwrap();
+    let mut args = vec!["replay", trial, "--name", name, "--json"];
+    args.extend_from_slice(extra);
+    let out = run_ok(&args);
+    serde_json::from_slice(&out.stdout).expect("the replay's summary is JSON")
+}
+
 /// Runs `predator ARGS` to completion.
 pub fn run(args: &[&str]) -> Output {
     predator().args(args).output().unwrap()

@@ -3,8 +3,6 @@
 
 use std::path::Path;
 
-use serde_json::Value;
-
 use crate::harness::*;
 
 /// Every input is either answered or counted: the stage takes the newest input each time it is
@@ -44,18 +42,11 @@ fn a_flooded_inferencer_answers_the_newest_inputs_and_counts_every_one_it_skippe
     );
     let mut launch = Launch::start(&cfg, &b.name, &[]);
     launch.wait_running(&["inferencer"]);
-    let out = run_ok(&[
-        "replay",
-        trial.to_str().unwrap(),
-        "--name",
+    let summary = replay(
         &b.name,
-        "--services",
-        "cnn/input",
-        "--speed",
-        "1000",
-        "--json",
-    ]);
-    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+        &trial,
+        &["--services", "cnn/input", "--speed", "1000"],
+    );
     let sent = summary["published"]["cnn/input"].as_u64().unwrap();
     assert!(sent >= 100, "{sent} inputs replayed");
     let n = wait_for("the inferencer to account for every input", || {

@@ -298,14 +298,7 @@ fn a_replayed_trial_feeds_a_fresh_instances_stage_the_recorded_samples_in_order(
     launch.wait_running(&["accumulator"]);
     let seen = b.dir.join("b.mcap");
     let rec = recorder(&b.name, &seen, &["dvs/events", "cnn/input"]);
-    let out = run_ok(&[
-        "replay",
-        trial.to_str().unwrap(),
-        "--name",
-        &b.name,
-        "--json",
-    ]);
-    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let summary = replay(&b.name, &trial, &[]);
     assert_eq!(summary["ended_by"], "end of trial");
     assert_eq!(
         summary["published"]["dvs/events"].as_u64().unwrap(),
@@ -441,16 +434,7 @@ fn a_simulated_chase_is_recorded_with_its_ros_topics_and_its_truth_replays_to_th
     launch.wait_running(&["oracle"]);
     let seen = b.dir.join("b.mcap");
     let rec = recorder(&b.name, &seen, &["cnn/output"]);
-    let out = run_ok(&[
-        "replay",
-        trial.to_str().unwrap(),
-        "--name",
-        &b.name,
-        "--services",
-        "truth/labels",
-        "--json",
-    ]);
-    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let summary = replay(&b.name, &trial, &["--services", "truth/labels"]);
     let truths = summary["published"]["truth/labels"].as_u64().unwrap();
     assert_eq!(truths, channels["truth/labels"]["count"].as_u64().unwrap());
     wait_for("the oracle's outputs from the replay", || {
