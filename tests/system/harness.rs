@@ -70,15 +70,28 @@ impl Launch {
     }
 
     fn start_logging(config: &Path, name: &str, extra: &[&str], stderr: Stdio) -> Self {
-        let child = predator()
+        let mut command = predator();
+        command
             .arg("launch")
             .arg(config)
             .args(["--name", name])
             .args(extra)
             .stdout(Stdio::piped())
-            .stderr(stderr)
-            .spawn()
-            .expect("start predator launch");
+            .stderr(stderr);
+        // A test run killed before its drops ran must not leave launchers (and their nodes)
+        // running: the launcher gets SIGTERM when the thread that started it ends.
+        use std::os::unix::process::CommandExt;
+        // SAFETY: the closure runs in the child between fork and exec and only calls prctl(2),
+        // which is async-signal-safe; it touches no memory of the parent.
+        unsafe {
+            command.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let child = command.spawn().expect("start predator launch");
         Self {
             child: Some(child),
             name: name.to_string(),
