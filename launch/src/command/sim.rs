@@ -13,6 +13,7 @@ use predator_sensor::{SimCamera, SimParams};
 use predator_world::{AutopilotParams, PredatorAutopilot, World, WorldParams};
 use serde::{Deserialize, Serialize};
 
+use crate::command::sim_chase::{ClosedLoop, Setup};
 use crate::config::Overrides;
 use crate::progress::ProgressBar;
 
@@ -22,7 +23,9 @@ pub enum SimCommand {
     /// Record simulated chases as PRED18's data ships: an AEDAT 2.0 recording (DVS events and
     /// APS frames) with a TargetLabeler file beside it, so training and evaluation read
     /// simulated and real recordings through one path. The predator drives itself (it wanders,
-    /// and turns towards the prey when it sees it ahead), so the views are those of a chase.
+    /// and turns towards the prey when it sees it ahead), so the views are those of a chase;
+    /// with `--drive chase` the controller of a launch config drives it on the oracle's
+    /// perception, as `sim chase` runs it, so the views are those of the closed loop.
     Record(RecordArgs),
     /// Write what the camera rendered and what it made of it, for an independent check of the
     /// event model: intensity.npy (float32, T x 180 x 240, linear, row 0 at the bottom),
@@ -62,6 +65,26 @@ pub struct RecordArgs {
     /// The prey's speed in m/s (the world's `prey_speed_mps`).
     #[arg(long, value_name = "M_PER_S")]
     pub prey_speed: Option<f64>,
+    /// Who drives the predator: `autopilot` (its own driver, the `autopilot` table; world and
+    /// camera from their defaults and `--set`) or `chase` (the controller of `--config` on the
+    /// oracle's perception, as `sim chase` runs it; world, camera, oracle, extractor and
+    /// controller from that config, `--set` then takes the config's keys, e.g.
+    /// `nodes.world.params.people.count=2`, and `--seed` sets its every seed).
+    #[arg(long, value_enum, default_value_t = Drive::Autopilot)]
+    pub drive: Drive,
+    /// The simulated launch config of `--drive chase`, e.g. config/sim.toml.
+    #[arg(long, value_name = "CONFIG")]
+    pub config: Option<PathBuf>,
+}
+
+/// Who drives the predator of `predator sim record`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Drive {
+    /// The world's [`PredatorAutopilot`].
+    Autopilot,
+    /// A launch config's controller on the oracle's perception
+    /// ([`crate::command::sim_chase::ClosedLoop`]).
+    Chase,
 }
 
 /// The flags of `predator sim render`.
@@ -183,6 +206,85 @@ impl OfflineSim {
     }
 }
 
+/// A simulation `record` steps: a world, whoever drives its predator, and the camera.
+trait Recorded {
+    /// One world step; on a render, its events appended to `events` and its truth returned.
+    fn step_render(
+        &mut self,
+        events: &mut Vec<DvsEvent>,
+    ) -> anyhow::Result<Option<predator_messages::GroundTruth>>;
+    /// The world.
+    fn world(&self) -> &World;
+    /// The camera, for its APS frame after a render.
+    fn camera(&mut self) -> &mut SimCamera;
+}
+
+impl Recorded for OfflineSim {
+    fn step_render(
+        &mut self,
+        events: &mut Vec<DvsEvent>,
+    ) -> anyhow::Result<Option<predator_messages::GroundTruth>> {
+        self.step(events)
+    }
+    fn world(&self) -> &World {
+        &self.world
+    }
+    fn camera(&mut self) -> &mut SimCamera {
+        &mut self.camera
+    }
+}
+
+impl Recorded for ClosedLoop {
+    fn step_render(
+        &mut self,
+        events: &mut Vec<DvsEvent>,
+    ) -> anyhow::Result<Option<predator_messages::GroundTruth>> {
+        Ok(self.step(events)?.truth)
+    }
+    fn world(&self) -> &World {
+        ClosedLoop::world(self)
+    }
+    fn camera(&mut self) -> &mut SimCamera {
+        ClosedLoop::camera(self)
+    }
+}
+
+/// The simulation of `args`, its file stem and its labels per second.
+fn recorded(args: &RecordArgs) -> anyhow::Result<(Box<dyn Recorded>, String, f64)> {
+    let seed = args.sim.seed;
+    match (args.drive, &args.config) {
+        (Drive::Autopilot, Some(config)) => bail!(
+            "--config {} drives by a controller: add --drive chase",
+            config.display()
+        ),
+        (Drive::Autopilot, None) => {
+            let mut setup = SimSetup::new(seed, &args.sim.sets)?;
+            if let Some(speed) = args.prey_speed {
+                setup.world.prey_speed_mps = speed;
+            }
+            let sim = OfflineSim::new(&setup)?;
+            Ok((Box::new(sim), format!("sim-seed{seed}"), setup.label_hz))
+        }
+        (Drive::Chase, None) => bail!("--drive chase needs --config (a simulated launch config)"),
+        (Drive::Chase, Some(config)) => {
+            let mut sets = args.sim.sets.clone();
+            if let Some(speed) = args.prey_speed {
+                sets.push((
+                    "nodes.world.params.prey_speed_mps".to_owned(),
+                    format!("{speed:?}"),
+                ));
+            }
+            let overrides = Overrides {
+                seed: Some(seed),
+                sets,
+            };
+            let setup = Setup::load(config, &overrides, None)?;
+            let sim = ClosedLoop::new(&setup)?;
+            Ok((Box::new(sim), format!("sim-chase-seed{seed}"), 0.0))
+        }
+    }
+}
+
 impl SimCommand {
     /// Runs the subcommand.
     pub fn run(self) -> anyhow::Result<()> {
@@ -224,39 +326,67 @@ fn write_render(
     Ok(())
 }
 
+/// What a recording holds, and what its predator did.
+#[derive(Debug, Clone, PartialEq)]
+struct RecordSummary {
+    /// The recording.
+    path: PathBuf,
+    /// Its TargetLabeler file.
+    labels_path: PathBuf,
+    /// Events written.
+    events: u64,
+    /// APS frames written.
+    frames: u64,
+    /// Labels written.
+    labels: usize,
+    /// Labels with a target.
+    labels_with_target: usize,
+    /// Distance the predator drove, in metres.
+    distance_m: f64,
+    /// Captures.
+    captures: u64,
+}
+
 fn record(args: &RecordArgs) -> anyhow::Result<()> {
+    let s = record_to(args)?;
+    eprintln!(
+        "wrote {} ({} events, {} APS frames, {} s; the predator drove {:.1} m, {} captures) and {} ({} labels, {} with the target)",
+        s.path.display(),
+        s.events,
+        s.frames,
+        args.sim.duration,
+        s.distance_m,
+        s.captures,
+        s.labels_path.display(),
+        s.labels,
+        s.labels_with_target
+    );
+    Ok(())
+}
+
+fn record_to(args: &RecordArgs) -> anyhow::Result<RecordSummary> {
     let end_us = check_duration(args.sim.duration)?;
-    let mut setup = SimSetup::new(args.sim.seed, &args.sim.sets)?;
-    if let Some(speed) = args.prey_speed {
-        setup.world.prey_speed_mps = speed;
-    }
-    let mut sim = OfflineSim::new(&setup)?;
+    let (mut sim, stem, label_hz) = recorded(args)?;
     std::fs::create_dir_all(&args.sim.out)
         .with_context(|| format!("cannot create {}", args.sim.out.display()))?;
-    let stem = format!("sim-seed{}", args.sim.seed);
     let path = args.sim.out.join(format!("{stem}.aedat"));
     let mut out = writer(&path)?;
-    let label_period_us = (1e6
-        / if setup.label_hz > 0.0 {
-            setup.label_hz
-        } else {
-            100.0
-        }) as i64;
+    let label_period_us = (1e6 / if label_hz > 0.0 { label_hz } else { 100.0 }) as i64;
     let mut next_label_us = 0;
     let mut labels = Vec::new();
     let (mut events, mut frame) = (Vec::new(), Box::<ApsFrame>::default());
     let (mut event_count, mut frames) = (0u64, 0u64);
     let mut bar = ProgressBar::new("sim record");
-    while sim.world.time_us() < end_us {
+    while sim.world().time_us() < end_us {
         events.clear();
-        let Some(truth) = sim.step(&mut events)? else {
+        let Some(truth) = sim.step_render(&mut events)? else {
             continue;
         };
-        let has_frame = sim.camera.take_aps_frame(&mut frame);
+        let has_frame = sim.camera().take_aps_frame(&mut frame);
         write_render(&mut out, &events, has_frame.then_some(&*frame))?;
         event_count += events.len() as u64;
         frames += u64::from(has_frame);
-        let t = sim.world.time_us();
+        let t = sim.world().time_us();
         if t >= next_label_us {
             labels.push(Label {
                 frame: labels.len() as i64,
@@ -276,7 +406,7 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
             end_us as f64,
             &format!(
                 "{event_count} events, {} captures",
-                sim.world.stats().captures
+                sim.world().stats().captures
             ),
         );
     }
@@ -286,14 +416,17 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
     let file = std::fs::File::create(&label_path)
         .with_context(|| format!("cannot create {}", label_path.display()))?;
     write_labels(file, &labels)?;
-    eprintln!(
-        "wrote {} ({event_count} events, {frames} APS frames, {} s) and {} ({} labels)",
-        path.display(),
-        args.sim.duration,
-        label_path.display(),
-        labels.len()
-    );
-    Ok(())
+    let stats = sim.world().stats();
+    Ok(RecordSummary {
+        path,
+        labels_path: label_path,
+        events: event_count,
+        frames,
+        labels: labels.len(),
+        labels_with_target: labels.iter().filter(|l| l.target.is_some()).count(),
+        distance_m: stats.distance_m,
+        captures: stats.captures,
+    })
 }
 
 fn render(args: &RenderArgs) -> anyhow::Result<()> {
@@ -362,5 +495,51 @@ mod tests {
         let bad = SimSetup::new(1, &set(&["camera.render_hz=0"])).unwrap();
         let e = bad.validate().unwrap_err();
         assert!(e.to_string().starts_with("camera.render_hz"), "{e}");
+    }
+
+    fn record_args(dir: &Path, drive: Drive, config: Option<PathBuf>) -> RecordArgs {
+        RecordArgs {
+            sim: SimArgs {
+                out: dir.to_path_buf(),
+                duration: 3.0,
+                // A start with the prey in view from the first second.
+                seed: 6,
+                sets: Vec::new(),
+            },
+            prey_speed: Some(1.0),
+            drive,
+            config,
+        }
+    }
+
+    fn sim_toml() -> PathBuf {
+        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/sim.toml"))
+    }
+
+    #[test]
+    fn a_chase_driven_recording_has_labelled_targets_and_a_predator_the_controller_moved() {
+        let dir = std::env::temp_dir().join(format!("predator-simrec-{}", std::process::id()));
+        let mut args = record_args(&dir, Drive::Chase, Some(sim_toml()));
+        // The camera at 200 renders per second keeps the test short; the loop is the same.
+        args.sim.sets = set(&["nodes.sensor.params.camera.render_hz=200"]);
+        let s = record_to(&args).unwrap();
+        let labels = std::fs::File::open(&s.labels_path).unwrap();
+        let parsed = predator_sensor::labels::parse_labels(labels).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(s.path.ends_with("sim-chase-seed6.aedat"), "{s:?}");
+        assert!(s.events > 0 && s.frames > 0, "{s:?}");
+        assert_eq!(parsed.labels().len(), s.labels);
+        assert!(s.labels >= 250, "{s:?}");
+        assert!(s.labels_with_target > 100, "{s:?}");
+        assert!(s.distance_m > 0.5, "{s:?}");
+    }
+
+    #[test]
+    fn a_config_without_the_chase_drive_and_a_chase_drive_without_a_config_are_refused() {
+        let dir = std::env::temp_dir();
+        let e = record_to(&record_args(&dir, Drive::Autopilot, Some(sim_toml()))).unwrap_err();
+        assert!(e.to_string().contains("--drive chase"), "{e}");
+        let e = record_to(&record_args(&dir, Drive::Chase, None)).unwrap_err();
+        assert!(e.to_string().contains("needs --config"), "{e}");
     }
 }

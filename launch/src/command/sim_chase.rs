@@ -4,15 +4,15 @@
 //! parameters. Minutes of chase in seconds, the same on every machine, so a controller or
 //! world change can be scored before a real-time run.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{bail, Context};
 use predator_controller::field::ScanView;
-use predator_controller::fsm::{Controller, Inputs, Prey};
+use predator_controller::fsm::{Command, Controller, Inputs, Prey};
 use predator_controller::ControllerParams;
 use predator_extractor::{Extractor, ExtractorParams};
-use predator_messages::{GroundTruth, Stamp, WorldState};
+use predator_messages::{DvsEvent, GroundTruth, Stamp, WorldState};
 use predator_oracle::{Oracle, OracleParams};
 use predator_sensor::{SensorParams, SimCamera, SimParams, SourceParams};
 use predator_world::{Scan, Twist, World, WorldParams};
@@ -80,7 +80,7 @@ pub struct ChaseOutcome {
 }
 
 /// The parameters of the nodes the chase uses, read from a checked config.
-struct Setup {
+pub struct Setup {
     world: WorldParams,
     camera: SimParams,
     oracle: OracleParams,
@@ -105,30 +105,31 @@ fn params_of<T: serde::de::DeserializeOwned>(
 }
 
 impl Setup {
-    fn of(args: &ChaseArgs) -> anyhow::Result<Self> {
-        let overrides = Overrides {
-            seed: args.seed,
-            sets: args.sets.clone(),
-        };
-        let cfg = config::load_with(&args.config, &overrides)?;
+    /// The nodes' parameters of the simulated launch config at `path` with `overrides`;
+    /// `render_hz`, when given, replaces the camera's renders per simulated second (`1..=10000`).
+    pub fn load(
+        path: &Path,
+        overrides: &Overrides,
+        render_hz: Option<f64>,
+    ) -> anyhow::Result<Self> {
+        let cfg = config::load_with(path, overrides)?;
         let need = |what: &str| {
             anyhow::anyhow!(
-                "{} has no `{what}` node: `sim chase` runs a simulated config",
-                args.config.display()
+                "{} has no `{what}` node: a closed loop offline runs a simulated config",
+                path.display()
             )
         };
         let world: WorldParams = params_of(&cfg, "world")?.ok_or_else(|| need("world"))?;
         let sensor: SensorParams = params_of(&cfg, "sensor")?.ok_or_else(|| need("sensor"))?;
         let SourceParams::Sim(mut camera) = sensor.source else {
-            bail!(
-                "the sensor of {} is not `source = \"sim\"`",
-                args.config.display()
-            );
+            bail!("the sensor of {} is not `source = \"sim\"`", path.display());
         };
-        if !(args.render_hz.is_finite() && (1.0..=10_000.0).contains(&args.render_hz)) {
-            bail!("--render-hz {} is not in 1..=10000", args.render_hz);
+        if let Some(hz) = render_hz {
+            if !(hz.is_finite() && (1.0..=10_000.0).contains(&hz)) {
+                bail!("--render-hz {hz} is not in 1..=10000");
+            }
+            camera.camera.render_hz = hz;
         }
-        camera.camera.render_hz = args.render_hz;
         Ok(Self {
             world,
             camera,
@@ -136,6 +137,151 @@ impl Setup {
             extractor: params_of(&cfg, "extractor")?.ok_or_else(|| need("extractor"))?,
             controller: params_of(&cfg, "controller")?.ok_or_else(|| need("controller"))?,
         })
+    }
+
+    fn of(args: &ChaseArgs) -> anyhow::Result<Self> {
+        let overrides = Overrides {
+            seed: args.seed,
+            sets: args.sets.clone(),
+        };
+        Self::load(&args.config, &overrides, Some(args.render_hz))
+    }
+}
+
+/// What the controller decided at one step of a [`ClosedLoop`].
+#[derive(Debug, Clone, Copy)]
+pub struct Decision {
+    /// The command it sent to the base.
+    pub cmd: Command,
+    /// The newest prey position it knew.
+    pub prey: Option<Prey>,
+}
+
+/// What one [`ClosedLoop::step`] did.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Step {
+    /// The camera's ground truth, when it rendered at this step.
+    pub truth: Option<GroundTruth>,
+    /// The controller's decision, when it ran at this step.
+    pub decision: Option<Decision>,
+}
+
+/// A simulated config's closed loop, one world step at a time: the world, the camera (its
+/// events and APS frames as the sensor would publish them, and its ground truth), the oracle on
+/// that truth, the extractor and the controller, whose command drives the predator. Used by
+/// `sim chase` (scores) and `sim record --drive chase` (recordings of the controller's views).
+pub struct ClosedLoop {
+    world: World,
+    camera: SimCamera,
+    oracle: Oracle,
+    extractor: Extractor,
+    controller: Controller,
+    dt_s: f64,
+    tick_us: i64,
+    state: Box<WorldState>,
+    scan: Option<(Scan, i64)>,
+    yaw: Option<f64>,
+    prey: Option<(Prey, i64)>,
+    next_tick_us: i64,
+    seq: u64,
+}
+
+impl ClosedLoop {
+    /// The loop of `setup` at time 0.
+    pub fn new(setup: &Setup) -> anyhow::Result<Self> {
+        let c = &setup.controller;
+        Ok(Self {
+            world: World::new(&setup.world)?,
+            camera: SimCamera::new(&setup.camera)?,
+            oracle: Oracle::new(&setup.oracle)?,
+            extractor: Extractor::new(&setup.extractor)?,
+            controller: Controller::new(&c.fsm, &c.field, &c.safety)?,
+            dt_s: setup.world.step_ms / 1000.0,
+            tick_us: (c.tick_ms * 1000.0).round().max(1.0) as i64,
+            state: Box::default(),
+            scan: None,
+            yaw: None,
+            prey: None,
+            next_tick_us: 0,
+            seq: 0,
+        })
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The camera (for its APS frames after a render).
+    pub fn camera(&mut self) -> &mut SimCamera {
+        &mut self.camera
+    }
+
+    /// One world step; when due, a render (its events appended to `events`) whose truth goes
+    /// through the oracle and the extractor; when a fresh prey position came or the
+    /// controller's tick is due, a controller decision, sent to the world.
+    pub fn step(&mut self, events: &mut Vec<DvsEvent>) -> anyhow::Result<Step> {
+        let out = self.world.step(self.dt_s)?;
+        let t_us = self.world.time_us();
+        if let Some(s) = out.scan {
+            self.scan = Some((s, t_us));
+        }
+        if let Some(o) = out.odom {
+            self.yaw = Some(o.pose.yaw_rad);
+        }
+        predator_world::stage::fill_world_state(
+            &mut self.state,
+            &self.world.snapshot(),
+            self.world.scene(),
+        );
+        self.state.sim_time_us = t_us;
+        let mut step = Step::default();
+        let mut fresh = false;
+        if let Some(render) = self.camera.push_world(&self.state, events)? {
+            self.seq += 1;
+            let truth = GroundTruth {
+                stamp: stamp(t_us, self.seq),
+                ..render.truth
+            };
+            step.truth = Some(truth);
+            if let Some(mut output) = self.oracle.push(&truth)? {
+                output.stamp = truth.stamp;
+                if let Some(p) = self.extractor.push(&output, ns(t_us))? {
+                    self.prey = Some((Prey::from_position(&p), t_us));
+                    fresh = true;
+                }
+            }
+        }
+        if !(fresh || t_us >= self.next_tick_us) {
+            return Ok(step);
+        }
+        self.next_tick_us = t_us + self.tick_us;
+        let age = |at: i64| Duration::from_micros((t_us - at).max(0) as u64);
+        let inputs = Inputs {
+            now: Duration::from_micros(t_us.max(0) as u64),
+            prey: self.prey.map(|(p, at)| (p, age(at))),
+            scan: self.scan.as_ref().map(|(s, at)| {
+                (
+                    ScanView {
+                        angle_min_rad: s.angle_min_rad,
+                        angle_increment_rad: s.angle_increment_rad,
+                        range_min_m: s.range_min_m,
+                        range_max_m: s.range_max_m,
+                        ranges_m: &s.ranges_m,
+                    },
+                    age(*at),
+                )
+            }),
+            odom_yaw_rad: self.yaw,
+        };
+        let cmd = self.controller.step(&inputs);
+        self.world
+            .set_predator_cmd(Twist::new(cmd.linear_mps, 0.0, cmd.angular_radps), t_us);
+        step.decision = Some(Decision {
+            cmd,
+            prey: self.prey.map(|(p, _)| p),
+        });
+        Ok(step)
     }
 }
 
@@ -149,28 +295,17 @@ pub fn chase(args: &ChaseArgs, progress: bool) -> anyhow::Result<ChaseOutcome> {
     }
     let setup = Setup::of(args)?;
     let end_us = (args.duration * 1e6).round() as i64;
-    let mut world = World::new(&setup.world)?;
-    let mut camera = SimCamera::new(&setup.camera)?;
-    let mut oracle = Oracle::new(&setup.oracle)?;
-    let mut extractor = Extractor::new(&setup.extractor)?;
-    let c = &setup.controller;
-    let mut controller = Controller::new(&c.fsm, &c.field, &c.safety)?;
-    let dt_s = setup.world.step_ms / 1000.0;
-    let tick_us = (c.tick_ms * 1000.0).round().max(1.0) as i64;
-
-    let mut state = Box::<WorldState>::default();
+    let mut sim = ClosedLoop::new(&setup)?;
+    let tick_us = sim.tick_us;
     let mut events = Vec::new();
-    let mut scan: Option<(Scan, i64)> = None;
-    let mut yaw: Option<f64> = None;
-    let mut prey: Option<(Prey, i64)> = None;
-    let mut next_tick_us = 0i64;
-    let mut seq = 0u64;
     let mut fsm_counts = [0u64; 256];
     let mut bar = progress.then(|| ProgressBar::new("sim chase"));
     let (mut steps, mut within, mut in_zone) = (0u64, 0u64, 0u64);
     let mut distances = Vec::new();
-    while world.time_us() < end_us {
-        let out = world.step(dt_s)?;
+    while sim.world.time_us() < end_us {
+        events.clear();
+        let step = sim.step(&mut events)?;
+        let world = &sim.world;
         let t_us = world.time_us();
         let rel = world.predator().pose.to_body(world.prey().pose.position());
         steps += 1;
@@ -179,59 +314,15 @@ pub fn chase(args: &ChaseArgs, progress: bool) -> anyhow::Result<ChaseOutcome> {
         if steps % 100 == 0 {
             distances.push(rel.norm());
         }
-        if let Some(s) = out.scan {
-            scan = Some((s, t_us));
-        }
-        if let Some(o) = out.odom {
-            yaw = Some(o.pose.yaw_rad);
-        }
-        predator_world::stage::fill_world_state(&mut state, &world.snapshot(), world.scene());
-        state.sim_time_us = t_us;
-        events.clear();
-        let mut fresh = false;
-        if let Some(render) = camera.push_world(&state, &mut events)? {
-            seq += 1;
-            let truth = GroundTruth {
-                stamp: stamp(t_us, seq),
-                ..render.truth
-            };
-            if let Some(mut output) = oracle.push(&truth)? {
-                output.stamp = truth.stamp;
-                if let Some(p) = extractor.push(&output, ns(t_us))? {
-                    prey = Some((Prey::from_position(&p), t_us));
-                    fresh = true;
-                }
-            }
-        }
-        if !(fresh || t_us >= next_tick_us) {
+        let Some(Decision { cmd, prey }) = step.decision else {
             continue;
-        }
-        next_tick_us = t_us + tick_us;
-        let age = |at: i64| Duration::from_micros((t_us - at).max(0) as u64);
-        let inputs = Inputs {
-            now: Duration::from_micros(t_us.max(0) as u64),
-            prey: prey.map(|(p, at)| (p, age(at))),
-            scan: scan.as_ref().map(|(s, at)| {
-                (
-                    ScanView {
-                        angle_min_rad: s.angle_min_rad,
-                        angle_increment_rad: s.angle_increment_rad,
-                        range_min_m: s.range_min_m,
-                        range_max_m: s.range_max_m,
-                        ranges_m: &s.ranges_m,
-                    },
-                    age(*at),
-                )
-            }),
-            odom_yaw_rad: yaw,
         };
-        let cmd = controller.step(&inputs);
         if args.trace && t_us % 250_000 < tick_us {
             eprintln!(
                 "t {:.2} state {} prey {:?} true {:.2} cmd {:.2} {:.2} nearest {:.2}",
                 t_us as f64 / 1e6,
                 cmd.state,
-                prey.map(|(p, _)| (p.side, p.size, p.bearing_deg, p.distance_m)),
+                prey.map(|p| (p.side, p.size, p.bearing_deg, p.distance_m)),
                 rel.norm(),
                 cmd.linear_mps,
                 cmd.angular_radps,
@@ -239,7 +330,6 @@ pub fn chase(args: &ChaseArgs, progress: bool) -> anyhow::Result<ChaseOutcome> {
             );
         }
         fsm_counts[usize::from(cmd.state)] += 1;
-        world.set_predator_cmd(Twist::new(cmd.linear_mps, 0.0, cmd.angular_radps), t_us);
         if let Some(bar) = &mut bar {
             bar.set(
                 t_us as f64,
@@ -251,7 +341,7 @@ pub fn chase(args: &ChaseArgs, progress: bool) -> anyhow::Result<ChaseOutcome> {
     if let Some(mut bar) = bar {
         bar.finish();
     }
-    let stats = world.stats();
+    let stats = sim.world.stats();
     let decisions: u64 = fsm_counts.iter().sum();
     Ok(ChaseOutcome {
         sim_time_s: stats.sim_time_s,
@@ -371,6 +461,36 @@ mod tests {
         assert!(first.distance_m > 5.0, "{first:?}");
         let again = chase(&a, false).unwrap();
         assert_eq!(first.time_to_capture_s, again.time_to_capture_s);
+    }
+
+    #[test]
+    fn the_closed_loop_drives_the_predator_by_the_controllers_commands() {
+        let a = args(&[], 3.0);
+        let setup = Setup::of(&a).unwrap();
+        let mut sim = ClosedLoop::new(&setup).unwrap();
+        let (mut events, mut decisions, mut truths) = (Vec::new(), 0u64, 0u64);
+        let (mut last, mut event_count) = (None, 0usize);
+        while sim.world().time_us() < 3_000_000 {
+            events.clear();
+            let step = sim.step(&mut events).unwrap();
+            event_count += events.len();
+            truths += u64::from(step.truth.is_some());
+            if let Some(d) = step.decision {
+                decisions += 1;
+                last = Some(d.cmd);
+            }
+        }
+        // 50 renders per second; a decision at least every controller tick.
+        assert!(truths >= 140, "{truths}");
+        let tick_s = setup.controller.tick_ms / 1000.0;
+        assert!(decisions as f64 >= 2.9 / tick_s, "{decisions}");
+        assert!(event_count > 0);
+        assert!(last.is_some());
+        assert!(
+            sim.world().stats().distance_m > 0.5,
+            "{:?}",
+            sim.world().stats()
+        );
     }
 
     #[test]
