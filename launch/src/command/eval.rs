@@ -26,12 +26,32 @@ pub struct EvalArgs {
     /// Write confusion.png and bearing.png (estimated against true angle) to this folder.
     #[arg(long, value_name = "DIR")]
     pub plots: Option<PathBuf>,
+    /// With recordings: label sizes by this dataset's thresholds (those the model was trained
+    /// on, `small_below_px` and `xl_above_px` of its dataset.json), not by the mean -+ one
+    /// standard deviation of the given recordings' own labelled widths (the default).
+    #[arg(long, value_name = "DATASET")]
+    pub sizes_from: Option<PathBuf>,
+}
+
+/// The size thresholds stored with the dataset at `dir`.
+fn sizes_of(dir: &std::path::Path) -> anyhow::Result<SizeThresholds> {
+    let dataset = Dataset::open(dir)?;
+    let meta = dataset.meta();
+    Ok(SizeThresholds {
+        small_below: meta.small_below_px,
+        xl_above: meta.xl_above_px,
+    })
 }
 
 /// Runs `predator eval`.
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let model = Model::load(&args.weights)?;
-    let evaluation = if args.data.len() == 1 && args.data[0].join("dataset.json").is_file() {
+    let is_dataset = args.data.len() == 1 && args.data[0].join("dataset.json").is_file();
+    if is_dataset && args.sizes_from.is_some() {
+        anyhow::bail!("--sizes-from is for recordings: a dataset's classes are already made");
+    }
+    let sizes = args.sizes_from.as_deref().map(sizes_of).transpose()?;
+    let evaluation = if is_dataset {
         let dataset = Dataset::open(&args.data[0])?;
         evaluate_dataset(&model, &dataset, Split::Test)?
     } else {
@@ -42,7 +62,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                 side: model.arch().input_side as u16,
                 ..Default::default()
             },
-            None::<SizeThresholds>,
+            sizes,
             &mut |p| {
                 let done = p.recording as f64 + p.bytes_read as f64 / p.bytes_total.max(1) as f64;
                 bar.set(done, p.recordings as f64, &format!("{} inputs", p.inputs));
@@ -98,4 +118,40 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         println!();
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use predator_dataset::{DatasetMeta, DatasetWriter};
+
+    #[test]
+    fn sizes_come_from_the_datasets_metadata_and_only_for_recordings() {
+        let dir = std::env::temp_dir().join(format!("predator-eval-sizes-{}", std::process::id()));
+        let writer = DatasetWriter::create(&dir, 36).unwrap();
+        let mut meta = DatasetMeta::new(36, 240, 180);
+        meta.small_below_px = 48.5;
+        meta.xl_above_px = 115.25;
+        writer.finish(meta).unwrap();
+        let sizes = sizes_of(&dir).unwrap();
+        assert_eq!((sizes.small_below, sizes.xl_above), (48.5, 115.25));
+        let weights = dir.join("w.safetensors");
+        Model::random(&predator_inferencer::Arch::pred18(36), 1)
+            .unwrap()
+            .save(&weights)
+            .unwrap();
+        let e = run(&EvalArgs {
+            weights,
+            data: vec![dir.clone()],
+            json: true,
+            plots: None,
+            sizes_from: Some(dir.clone()),
+        })
+        .unwrap_err();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(
+            e.to_string().contains("--sizes-from is for recordings"),
+            "{e}"
+        );
+    }
 }
