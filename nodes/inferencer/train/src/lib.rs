@@ -52,7 +52,7 @@ mod progress;
 mod train;
 
 pub use checkpoint::{CheckpointError, CheckpointMeta, CheckpointPaths};
-pub use data::{balanced_weights, epoch_order, Images, CLASSES};
+pub use data::{balanced_weights, epoch_order, side_targets, Images, CLASSES};
 pub use dataset::load_split;
 pub use init::he_uniform;
 pub use net::{InferBackend, Net, TrainBackend};

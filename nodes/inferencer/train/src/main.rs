@@ -52,6 +52,11 @@ struct Cli {
     /// Do not weight the loss by inverse class frequency.
     #[arg(long)]
     no_balance: bool,
+    /// Soft side targets with this margin (0..=0.5): a target's mass is shared between its
+    /// side and the neighbouring one so that eq. 1-5 reads its labelled bearing, its class
+    /// keeping at least 0.5 + MARGIN. Without it: one-hot targets.
+    #[arg(long, value_name = "MARGIN")]
+    soft_sides: Option<f64>,
     /// CPU threads for burn's kernels (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
@@ -123,6 +128,7 @@ fn run(cli: &Cli) -> Result<(), Box<dyn std::error::Error>> {
                 final_lr_fraction: cli.final_lr_fraction,
                 seed: cli.seed,
                 balance: !cli.no_balance,
+                soft_sides: cli.soft_sides,
             };
             Trainer::new(&arch, params)?
         }

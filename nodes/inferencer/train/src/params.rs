@@ -36,6 +36,11 @@ pub struct TrainParams {
     pub seed: u64,
     /// Weight the loss by inverse class frequency. Default true.
     pub balance: bool,
+    /// Soft side targets ([`crate::side_targets`]) with this margin, `0..=0.5`: each target's
+    /// mass is shared between its side and the neighbouring one so that eq. 1-5 reads its
+    /// labelled bearing, its class keeping at least `0.5 + margin`. `None`: one-hot targets.
+    /// Default `None`.
+    pub soft_sides: Option<f64>,
 }
 
 impl Default for TrainParams {
@@ -47,6 +52,7 @@ impl Default for TrainParams {
             final_lr_fraction: 0.02,
             seed: 0,
             balance: true,
+            soft_sides: None,
         }
     }
 }
@@ -112,7 +118,15 @@ impl TrainParams {
         };
         real("lr", self.lr, LR_RANGE)?;
         real("final_lr_fraction", self.final_lr_fraction, (0.0, 1.0))?;
+        if let Some(margin) = self.soft_sides {
+            real("soft_sides", margin, (0.0, 0.5))?;
+        }
         Ok(())
+    }
+
+    /// The margin of the soft side targets as the loss uses it.
+    pub fn side_margin(&self) -> Option<f32> {
+        self.soft_sides.map(|m| m as f32)
     }
 
     /// The learning rate of step `step` (0-based) of a run of `total` steps: cosine from `lr`

@@ -4,7 +4,7 @@
 use crate::checkpoint::{
     self, CheckpointError, CheckpointMeta, CheckpointPaths, CHECKPOINT_FORMAT,
 };
-use crate::data::{balanced_weights, epoch_order, Images, CLASSES};
+use crate::data::{balanced_weights, epoch_order, side_targets, Images, CLASSES};
 use crate::init::he_uniform;
 use crate::net::{batch_tensor, InferBackend, Net, TrainBackend};
 use crate::params::{ParamsError, TrainParams};
@@ -248,6 +248,7 @@ impl Trainer {
         } else {
             [1.0; CLASSES]
         };
+        let margin = self.params.side_margin();
         let batch = self.params.batch;
         let steps = train.len().div_ceil(batch);
         let total_steps = (steps * self.params.epochs) as u64;
@@ -264,7 +265,14 @@ impl Trainer {
             for (row, &i) in chunk.iter().enumerate() {
                 let c = usize::from(train.classes[i]);
                 let w = weights.get(c).copied().unwrap_or(1.0);
-                target[row * classes + c] = w;
+                let bearing = train.bearings_deg.get(i).copied().unwrap_or(f32::NAN);
+                let soft = side_targets(train.classes[i], bearing, margin);
+                for (t, p) in target[row * classes..(row + 1) * classes]
+                    .iter_mut()
+                    .zip(soft)
+                {
+                    *t = w * p;
+                }
                 batch_weight += f64::from(w);
             }
             let target = Tensor::<TrainBackend, 2>::from_data(
