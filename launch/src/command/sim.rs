@@ -13,7 +13,7 @@ use predator_sensor::{SimCamera, SimParams};
 use predator_world::{AutopilotParams, PredatorAutopilot, World, WorldParams};
 use serde::{Deserialize, Serialize};
 
-use crate::command::sim_chase::{ClosedLoop, Setup};
+use crate::command::sim_chase::{ClosedLoop, Perception, Setup};
 use crate::config::Overrides;
 use crate::progress::ProgressBar;
 
@@ -31,9 +31,11 @@ pub enum SimCommand {
     /// event model: intensity.npy (float32, T x 180 x 240, linear, row 0 at the bottom),
     /// t_us.npy (int64), events.aedat (AEDAT 2.0) and params.json (every model parameter).
     Render(RenderArgs),
-    /// Score a simulated launch config's chase in seconds: its world, camera truth, oracle,
+    /// Score a simulated launch config's chase in seconds: its world, camera, perception (the
+    /// oracle on the truth, or the accumulator and the CNN on the events and APS frames),
     /// extractor and controller in this process on simulated time (no pipeline, no real time,
-    /// the same result on every machine). Captures, time to capture, collisions, FSM shares.
+    /// the same result on every machine). Captures, time to capture, collisions, FSM shares,
+    /// and the perception's accuracy and bearing error against the truth.
     Chase(crate::command::sim_chase::ChaseArgs),
 }
 
@@ -278,7 +280,7 @@ fn recorded(args: &RecordArgs) -> anyhow::Result<(Box<dyn Recorded>, String, f64
                 seed: Some(seed),
                 sets,
             };
-            let setup = Setup::load(config, &overrides, None)?;
+            let setup = Setup::load(config, &overrides, None, Some(Perception::Oracle))?;
             let sim = ClosedLoop::new(&setup)?;
             Ok((Box::new(sim), format!("sim-chase-seed{seed}"), 0.0))
         }

@@ -1,18 +1,26 @@
-//! `predator sim chase CONFIG`: a simulated launch config's closed loop in this process, with
-//! the oracle's perfect perception, on simulated time: the world, the camera's ground truth, the
-//! oracle, the extractor and the controller, each from its own library with the config's
-//! parameters. Minutes of chase in seconds, the same on every machine, so a controller or
-//! world change can be scored before a real-time run.
+//! `predator sim chase CONFIG`: a simulated launch config's closed loop in this process, on
+//! simulated time: the world, the camera, the perception (the oracle's perfect one on the
+//! camera's ground truth, or the accumulator and the CNN on its events and APS frames), the
+//! extractor and the controller, each from its own library with the config's parameters.
+//! Minutes of chase in seconds, the same on every machine, so a controller, world or weights
+//! change can be scored before a real-time run. Offline, every CNN input is inferred the moment
+//! it is made: the loop has no compute latency and skips nothing, so it scores perception and
+//! control, not this machine's speed.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{bail, Context};
+use predator_accumulator::{Accumulator, AccumulatorParams};
 use predator_controller::field::ScanView;
 use predator_controller::fsm::{Command, Controller, Inputs, Prey};
 use predator_controller::ControllerParams;
 use predator_extractor::{Extractor, ExtractorParams};
-use predator_messages::{DvsEvent, GroundTruth, Stamp, WorldState};
+use predator_inferencer::InferencerParams;
+use predator_messages::{
+    ApsFrame, CnnInput, CnnOutput, DvsEvent, GroundTruth, Stamp, WorldState, CNN_OUTPUTS,
+    DAVIS240_HEIGHT, DAVIS240_WIDTH, INPUT_ORIGIN_APS,
+};
 use predator_oracle::{Oracle, OracleParams};
 use predator_sensor::{SensorParams, SimCamera, SimParams, SourceParams};
 use predator_world::{Scan, Twist, World, WorldParams};
@@ -25,9 +33,14 @@ use crate::progress::ProgressBar;
 #[derive(Debug, clap::Args)]
 pub struct ChaseArgs {
     /// A simulated launch config: a `world` node, a sensor with `source = "sim"`, an
-    /// `extractor` and a `controller` (an `oracle` node's parameters are used when it has one;
-    /// its perception is the oracle's either way).
+    /// `extractor` and a `controller`; for the CNN's perception an `accumulator` and an
+    /// `inferencer` (an `oracle` node's parameters are used when it has one).
     pub config: PathBuf,
+    /// Who perceives: `oracle` (the truth's class, probability 1) or `cnn` (the config's
+    /// accumulator and inferencer on the camera's events and APS frames). Default: `cnn` when
+    /// the config has an `inferencer` node, else `oracle`, so each config runs as it launches.
+    #[arg(long, value_enum, value_name = "WHO")]
+    pub perception: Option<Perception>,
     /// Simulated seconds.
     #[arg(long, value_name = "SECONDS", default_value_t = 300.0)]
     pub duration: f64,
@@ -38,9 +51,10 @@ pub struct ChaseArgs {
     /// (e.g. `nodes.world.params.prey_speed_mps=2`). Repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = Overrides::parse_set)]
     pub sets: Vec<(String, String)>,
-    /// Camera renders per simulated second for the ground truth (the oracle reads at most 200).
-    #[arg(long, value_name = "HZ", default_value_t = 200.0)]
-    pub render_hz: f64,
+    /// Camera renders per simulated second. Default: 200 for the oracle (it reads at most
+    /// 200), the config's own `render_hz` for the CNN (the events depend on it).
+    #[arg(long, value_name = "HZ")]
+    pub render_hz: Option<f64>,
     /// One JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -77,7 +91,89 @@ pub struct ChaseOutcome {
     pub share_in_capture_zone: f64,
     /// Median distance between the robots' centres, in metres.
     pub median_distance_m: f64,
+    /// `oracle` or `cnn`.
+    pub perception: Perception,
+    /// How the perception did against the camera's ground truth.
+    pub scores: PerceptionScores,
 }
+
+/// Who perceives in a [`ClosedLoop`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Perception {
+    /// The oracle: the class the ground truth implies, probability 1.
+    Oracle,
+    /// The accumulator and the CNN on the camera's events and APS frames.
+    Cnn,
+}
+
+impl Perception {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Oracle => "oracle",
+            Self::Cnn => "CNN",
+        }
+    }
+}
+
+/// Perception against the ground truth: each output's top class against the class the newest
+/// truth at its input's time implies (the oracle's rule), and each prey position's bearing
+/// against the true one while the prey is visible.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct PerceptionScores {
+    /// Outputs scored, and those whose top class was the truth's.
+    pub outputs: u64,
+    /// Of `outputs`, those whose top class was the truth's.
+    pub correct: u64,
+    /// Outputs of DVS histograms scored, and correct.
+    pub outputs_dvs: u64,
+    /// Of `outputs_dvs`, correct.
+    pub correct_dvs: u64,
+    /// Outputs of APS frames scored.
+    pub outputs_aps: u64,
+    /// Of `outputs_aps`, correct.
+    pub correct_aps: u64,
+    /// Prey positions scored for bearing.
+    pub bearings: u64,
+    /// Sum of their absolute bearing errors, in degrees.
+    pub bearing_abs_err_sum_deg: f64,
+    /// Outputs by true class (rows) and top class (columns), in `CNN_OUTPUT_NAMES` order.
+    pub confusion: [[u64; CNN_OUTPUTS]; CNN_OUTPUTS],
+}
+
+impl PerceptionScores {
+    /// The share of outputs whose top class was the truth's (`None` without outputs).
+    pub fn accuracy(&self) -> Option<f64> {
+        (self.outputs > 0).then(|| self.correct as f64 / self.outputs as f64)
+    }
+
+    /// The mean absolute bearing error, in degrees (`None` without positions).
+    pub fn bearing_mae_deg(&self) -> Option<f64> {
+        (self.bearings > 0).then(|| self.bearing_abs_err_sum_deg / self.bearings as f64)
+    }
+
+    fn output(&mut self, truth_class: usize, o: &CnnOutput) {
+        let best = (0..CNN_OUTPUTS)
+            .max_by(|&a, &b| o.probabilities[a].total_cmp(&o.probabilities[b]))
+            .unwrap_or(0);
+        let hit = u64::from(best == truth_class);
+        if let Some(row) = self.confusion.get_mut(truth_class) {
+            row[best] += 1;
+        }
+        self.outputs += 1;
+        self.correct += hit;
+        if o.input_origin == INPUT_ORIGIN_APS {
+            self.outputs_aps += 1;
+            self.correct_aps += hit;
+        } else {
+            self.outputs_dvs += 1;
+            self.correct_dvs += hit;
+        }
+    }
+}
+
+/// Renders per simulated second of an oracle's chase by default: the oracle reads at most 200.
+const ORACLE_RENDER_HZ: f64 = 200.0;
 
 /// The parameters of the nodes the chase uses, read from a checked config.
 pub struct Setup {
@@ -86,6 +182,9 @@ pub struct Setup {
     oracle: OracleParams,
     extractor: ExtractorParams,
     controller: ControllerParams,
+    perception: Perception,
+    /// The accumulator and the inferencer of the CNN's perception.
+    cnn: Option<(AccumulatorParams, InferencerParams)>,
 }
 
 fn params_of<T: serde::de::DeserializeOwned>(
@@ -106,11 +205,14 @@ fn params_of<T: serde::de::DeserializeOwned>(
 
 impl Setup {
     /// The nodes' parameters of the simulated launch config at `path` with `overrides`;
-    /// `render_hz`, when given, replaces the camera's renders per simulated second (`1..=10000`).
+    /// `render_hz`, when given, replaces the camera's renders per simulated second (`1..=10000`);
+    /// `perception`, when given, who perceives (default: the CNN when the config has an
+    /// inferencer, else the oracle).
     pub fn load(
         path: &Path,
         overrides: &Overrides,
         render_hz: Option<f64>,
+        perception: Option<Perception>,
     ) -> anyhow::Result<Self> {
         let cfg = config::load_with(path, overrides)?;
         let need = |what: &str| {
@@ -130,12 +232,32 @@ impl Setup {
             }
             camera.camera.render_hz = hz;
         }
+        let inferencer: Option<InferencerParams> = params_of(&cfg, "inferencer")?;
+        let perception = perception.unwrap_or(if inferencer.is_some() {
+            Perception::Cnn
+        } else {
+            Perception::Oracle
+        });
+        let cnn = match (perception, inferencer) {
+            (Perception::Oracle, _) => None,
+            (Perception::Cnn, None) => bail!(
+                "{} has no `inferencer` node: the CNN's perception runs a config's weights",
+                path.display()
+            ),
+            (Perception::Cnn, Some(inferencer)) => {
+                let accumulator =
+                    params_of(&cfg, "accumulator")?.ok_or_else(|| need("accumulator"))?;
+                Some((accumulator, inferencer))
+            }
+        };
         Ok(Self {
             world,
             camera,
             oracle: params_of(&cfg, "oracle")?.unwrap_or_default(),
             extractor: params_of(&cfg, "extractor")?.ok_or_else(|| need("extractor"))?,
             controller: params_of(&cfg, "controller")?.ok_or_else(|| need("controller"))?,
+            perception,
+            cnn,
         })
     }
 
@@ -144,7 +266,16 @@ impl Setup {
             seed: args.seed,
             sets: args.sets.clone(),
         };
-        Self::load(&args.config, &overrides, Some(args.render_hz))
+        let mut setup = Self::load(&args.config, &overrides, args.render_hz, args.perception)?;
+        if setup.perception == Perception::Oracle && args.render_hz.is_none() {
+            setup.camera.camera.render_hz = ORACLE_RENDER_HZ;
+        }
+        Ok(setup)
+    }
+
+    /// Who perceives.
+    pub fn perception(&self) -> Perception {
+        self.perception
     }
 }
 
@@ -173,7 +304,11 @@ pub struct Step {
 pub struct ClosedLoop {
     world: World,
     camera: SimCamera,
+    /// The oracle: the perception, or the scorer of the CNN's.
     oracle: Oracle,
+    /// The CNN's perception, when it perceives.
+    cnn: Option<Box<CnnPerception>>,
+    scores: PerceptionScores,
     extractor: Extractor,
     controller: Controller,
     dt_s: f64,
@@ -184,6 +319,67 @@ pub struct ClosedLoop {
     prey: Option<(Prey, i64)>,
     next_tick_us: i64,
     seq: u64,
+    /// The sequence number of the CNN's last output.
+    output_seq: u64,
+    /// The outputs of one render, kept for its allocation.
+    outputs: Vec<CnnOutput>,
+}
+
+/// The accumulator and the CNN of a [`ClosedLoop`], as the live stages run them: the camera's
+/// events into DVS histograms, its APS frames (when the accumulator wants them) into frames,
+/// each input through the network at once.
+struct CnnPerception {
+    accumulator: Accumulator,
+    network: predator_inferencer::Stage,
+    input: Box<CnnInput>,
+    frame: Box<ApsFrame>,
+}
+
+impl CnnPerception {
+    fn new(accumulator: &AccumulatorParams, inferencer: &InferencerParams) -> anyhow::Result<Self> {
+        let model = inferencer.load()?;
+        let side = model.arch().input_side;
+        if usize::from(accumulator.side) != side {
+            bail!(
+                "the accumulator makes {0}x{0} inputs, the weights {1} take {2}x{2}",
+                accumulator.side,
+                inferencer.weights.display(),
+                side
+            );
+        }
+        Ok(Self {
+            accumulator: Accumulator::new(accumulator, DAVIS240_WIDTH, DAVIS240_HEIGHT)?,
+            network: predator_inferencer::Stage::new(&model, inferencer.isa()?)?,
+            input: Box::default(),
+            frame: Box::default(),
+        })
+    }
+
+    /// The outputs of one render's `events` and the APS frame the camera finished by it.
+    fn perceive(
+        &mut self,
+        events: &[DvsEvent],
+        camera: &mut SimCamera,
+        outputs: &mut Vec<CnnOutput>,
+    ) -> anyhow::Result<()> {
+        let (input, network) = (&mut self.input, &mut self.network);
+        let mut failed = None;
+        self.accumulator.push_events(events, |frame| {
+            frame.write_to(input);
+            match network.infer(input) {
+                Ok(o) => outputs.push(o),
+                Err(e) => failed = Some(e),
+            }
+        });
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        if camera.take_aps_frame(&mut self.frame) && self.accumulator.aps_wanted() {
+            self.accumulator.push_aps(&self.frame, &mut self.input)?;
+            outputs.push(self.network.infer(&self.input)?);
+        }
+        Ok(())
+    }
 }
 
 impl ClosedLoop {
@@ -194,6 +390,13 @@ impl ClosedLoop {
             world: World::new(&setup.world)?,
             camera: SimCamera::new(&setup.camera)?,
             oracle: Oracle::new(&setup.oracle)?,
+            cnn: match &setup.cnn {
+                Some((accumulator, inferencer)) => {
+                    Some(Box::new(CnnPerception::new(accumulator, inferencer)?))
+                }
+                None => None,
+            },
+            scores: PerceptionScores::default(),
             extractor: Extractor::new(&setup.extractor)?,
             controller: Controller::new(&c.fsm, &c.field, &c.safety)?,
             dt_s: setup.world.step_ms / 1000.0,
@@ -204,6 +407,8 @@ impl ClosedLoop {
             prey: None,
             next_tick_us: 0,
             seq: 0,
+            output_seq: 0,
+            outputs: Vec::new(),
         })
     }
 
@@ -212,9 +417,15 @@ impl ClosedLoop {
         &self.world
     }
 
-    /// The camera (for its APS frames after a render).
+    /// The camera (for its APS frames after a render; with the CNN's perception the loop
+    /// has taken them).
     pub fn camera(&mut self) -> &mut SimCamera {
         &mut self.camera
+    }
+
+    /// How the perception did against the ground truth so far.
+    pub fn scores(&self) -> &PerceptionScores {
+        &self.scores
     }
 
     /// One world step; when due, a render (its events appended to `events`) whose truth goes
@@ -244,13 +455,37 @@ impl ClosedLoop {
                 ..render.truth
             };
             step.truth = Some(truth);
-            if let Some(mut output) = self.oracle.push(&truth)? {
-                output.stamp = truth.stamp;
-                if let Some(p) = self.extractor.push(&output, ns(t_us))? {
+            let mut outputs = std::mem::take(&mut self.outputs);
+            outputs.clear();
+            match &mut self.cnn {
+                None => outputs.extend(self.oracle.push(&truth)?),
+                Some(cnn) => {
+                    cnn.perceive(events, &mut self.camera, &mut outputs)?;
+                    if let Ok(class) = self.oracle.class(&truth) {
+                        for o in &outputs {
+                            self.scores.output(class, o);
+                        }
+                    }
+                }
+            }
+            for output in &mut outputs {
+                output.stamp = if self.cnn.is_some() {
+                    self.output_seq += 1;
+                    stamp(t_us, self.output_seq)
+                } else {
+                    truth.stamp
+                };
+                if let Some(p) = self.extractor.push(output, ns(t_us))? {
+                    if truth.has_target == 1 && truth.bearing_deg.is_finite() {
+                        self.scores.bearings += 1;
+                        self.scores.bearing_abs_err_sum_deg +=
+                            (f64::from(p.bearing_deg) - f64::from(truth.bearing_deg)).abs();
+                    }
                     self.prey = Some((Prey::from_position(&p), t_us));
                     fresh = true;
                 }
             }
+            self.outputs = outputs;
         }
         if !(fresh || t_us >= self.next_tick_us) {
             return Ok(step);
@@ -375,6 +610,8 @@ pub fn chase(args: &ChaseArgs, progress: bool) -> anyhow::Result<ChaseOutcome> {
                 .copied()
                 .unwrap_or(f64::NAN)
         },
+        perception: setup.perception,
+        scores: sim.scores.clone(),
     })
 }
 
@@ -405,8 +642,11 @@ pub fn run(args: &ChaseArgs) -> anyhow::Result<()> {
         t.get(t.len() / 2).copied()
     };
     println!(
-        "{} s of {} prey at {} m/s (oracle perception)",
-        o.sim_time_s, o.prey_behaviour, o.prey_speed_mps
+        "{} s of {} prey at {} m/s ({} perception)",
+        o.sim_time_s,
+        o.prey_behaviour,
+        o.prey_speed_mps,
+        o.perception.name()
     );
     println!(
         "  captures      {} ({:.1} per 5 min), median time to capture {}",
@@ -428,6 +668,33 @@ pub fn run(args: &ChaseArgs) -> anyhow::Result<()> {
         .map(|(s, f)| format!("{s} {:.0}%", f * 100.0))
         .collect();
     println!("  fsm           {}", share.join(", "));
+    let pct = |n: u64, of: u64| {
+        if of == 0 {
+            "-".to_string()
+        } else {
+            format!("{:.1}%", 100.0 * n as f64 / of as f64)
+        }
+    };
+    let sc = &o.scores;
+    if o.perception == Perception::Cnn {
+        println!(
+            "  perception    {} CNN outputs, accuracy {} (DVS {} of {}, APS {} of {})",
+            sc.outputs,
+            pct(sc.correct, sc.outputs),
+            pct(sc.correct_dvs, sc.outputs_dvs),
+            sc.outputs_dvs,
+            pct(sc.correct_aps, sc.outputs_aps),
+            sc.outputs_aps
+        );
+    }
+    println!(
+        "  bearing       {} over {} positions with the prey in view",
+        sc.bearing_mae_deg().map_or("-".into(), |m| format!(
+            "error {m:.2} deg = {:.1}% of the field of view",
+            100.0 * m / 81.0
+        )),
+        sc.bearings
+    );
     Ok(())
 }
 
@@ -447,7 +714,8 @@ mod tests {
                 .iter()
                 .map(|s| Overrides::parse_set(s).unwrap())
                 .collect(),
-            render_hz: 50.0,
+            render_hz: Some(50.0),
+            perception: None,
             json: true,
             trace: false,
         }
@@ -491,6 +759,43 @@ mod tests {
             "{:?}",
             sim.world().stats()
         );
+    }
+
+    #[test]
+    fn the_default_config_chases_on_the_cnns_perception_and_scores_it_against_the_truth() {
+        let mut a = args(&["nodes.world.params.prey_speed_mps=0.5"], 4.0);
+        a.config = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/sim.toml"));
+        // A start with the prey in view; 250 renders per second keep the test short.
+        a.seed = Some(6);
+        a.render_hz = Some(250.0);
+        let setup = Setup::of(&a).unwrap();
+        assert_eq!(setup.perception(), Perception::Cnn);
+        let o = chase(&a, false).unwrap();
+        let s = &o.scores;
+        assert_eq!(o.perception, Perception::Cnn);
+        // DVS histograms of 5000 events and 15 APS frames per second, each scored.
+        assert!(s.outputs_dvs >= 4 && s.outputs_aps >= 40, "{s:?}");
+        assert_eq!(s.outputs, s.outputs_dvs + s.outputs_aps);
+        // The shipped weights are far better than chance (10%) on their own camera's views.
+        assert!(s.accuracy().unwrap() > 0.4, "{s:?}");
+        assert!(
+            s.bearings > 0 && s.bearing_mae_deg().unwrap() < 20.0,
+            "{s:?}"
+        );
+        assert!(o.distance_m > 0.5, "{o:?}");
+        // The oracle on the same config perceives perfectly.
+        a.perception = Some(Perception::Oracle);
+        let oracle = chase(&a, false).unwrap();
+        assert_eq!(oracle.scores.outputs, 0);
+        assert!(oracle.scores.bearings > 0, "{:?}", oracle.scores);
+    }
+
+    #[test]
+    fn the_cnns_perception_needs_an_inferencer() {
+        let mut a = args(&[], 1.0);
+        a.perception = Some(Perception::Cnn);
+        let e = chase(&a, false).unwrap_err();
+        assert!(format!("{e:#}").contains("no `inferencer` node"), "{e:#}");
     }
 
     #[test]
