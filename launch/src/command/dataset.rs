@@ -25,7 +25,9 @@ pub enum DatasetCommand {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
         /// Accumulator parameters and options as a TOML file (keys: `train_fraction`,
-        /// `mirror`, `exposure_shifts`, and an `[accumulator]` table); default: the defaults.
+        /// `mirror`, `exposure_shifts`, `size_thresholds_px`, and an `[accumulator]` table;
+        /// config/dataset.toml documents each, as the shipped weights' dataset used them);
+        /// default: the defaults.
         #[arg(long, value_name = "FILE", value_parser = super::input_file)]
         options: Option<PathBuf>,
         /// No augmentation.
@@ -44,11 +46,7 @@ impl DatasetCommand {
             no_augment,
         } = self;
         let mut opts: BuildOptions = match &options {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-                toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
-            }
+            Some(path) => read_options(path)?,
             None => BuildOptions::default(),
         };
         if no_augment {
@@ -78,5 +76,41 @@ impl DatasetCommand {
             meta.xl_above_px
         );
         Ok(())
+    }
+}
+
+/// The build options in the TOML file at `path`.
+fn read_options(path: &std::path::Path) -> anyhow::Result<BuildOptions> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    let opts: BuildOptions =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    opts.validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(opts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_dataset_options_parse_with_their_size_thresholds_and_live_defaults() {
+        let path = std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../config/dataset.toml"
+        ));
+        let opts = read_options(path).unwrap();
+        assert_eq!(opts.size_thresholds_px, Some([55.0, 152.0]));
+        let defaults = BuildOptions::default();
+        assert_eq!(
+            (opts.train_fraction, opts.mirror, &opts.exposure_shifts),
+            (
+                defaults.train_fraction,
+                defaults.mirror,
+                &defaults.exposure_shifts
+            )
+        );
+        assert_eq!(opts.accumulator, defaults.accumulator);
     }
 }

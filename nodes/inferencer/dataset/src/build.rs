@@ -29,7 +29,7 @@ use predator_accumulator::{
 };
 use predator_messages::CnnInput;
 use predator_oracle::truth::{class_of, SizeThresholds};
-use predator_runtime::{Bounds, ParamError};
+use predator_runtime::{Bounds, ParamError, Relation};
 use predator_sensor::labels::{beside, parse_labels, LabelError, Labels};
 use predator_sensor::recording::{Recording, RecordingError};
 use serde::{Deserialize, Serialize};
@@ -58,6 +58,12 @@ pub struct BuildOptions {
     /// Exposure shifts added to the values of every APS train sample, one copy each (clipped
     /// to `0..=1`); each in `-1..=1`. Default `[-0.1, 0.1]`.
     pub exposure_shifts: Vec<f32>,
+    /// The size classes' box widths in pixels, `[s_below, xl_above]`: S below the first, XL
+    /// above the second. Default none: the mean -+ one standard deviation of the recordings'
+    /// labelled widths, as PRED18 labelled. Fixed thresholds give the classes a meaning in
+    /// metres that does not move with the data, e.g. `[40, 110]`, the oracle's: XL where the
+    /// world counts a capture, so a network and the controller tuned on the oracle agree on it.
+    pub size_thresholds_px: Option<[f64; 2]>,
 }
 
 impl Default for BuildOptions {
@@ -67,6 +73,7 @@ impl Default for BuildOptions {
             train_fraction: 0.8,
             mirror: true,
             exposure_shifts: vec![-0.1, 0.1],
+            size_thresholds_px: None,
         }
     }
 }
@@ -91,7 +98,31 @@ impl BuildOptions {
                 Bounds::closed(-max, max),
             )?;
         }
+        if let Some([small, xl]) = self.size_thresholds_px {
+            let pixels = Bounds::closed(1.0, 4096.0);
+            ParamError::check("size_thresholds_px[0]", small, pixels)?;
+            ParamError::check("size_thresholds_px[1]", xl, pixels)?;
+            ParamError::check_order(
+                "size_thresholds_px[1]",
+                xl,
+                Relation::Above,
+                "size_thresholds_px[0]",
+                small,
+            )?;
+        }
         Ok(())
+    }
+
+    /// The size thresholds of `recordings` under these options: the fixed ones, else the
+    /// labels' mean -+ one standard deviation.
+    pub fn sizes_of(&self, recordings: &[LabelledRecording]) -> Option<SizeThresholds> {
+        match self.size_thresholds_px {
+            Some([small_below, xl_above]) => Some(SizeThresholds {
+                small_below,
+                xl_above,
+            }),
+            None => size_thresholds(recordings),
+        }
     }
 }
 
@@ -427,7 +458,7 @@ pub fn build_dataset(
         .iter()
         .map(|p| load_labels(p))
         .collect::<Result<Vec<_>, _>>()?;
-    let sizes = size_thresholds(&labelled);
+    let sizes = opts.sizes_of(&labelled);
     let side = opts.accumulator.side;
     let mut writer = DatasetWriter::create(out, side)?;
     let mut infos = Vec::with_capacity(labelled.len());

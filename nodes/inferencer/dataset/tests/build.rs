@@ -325,6 +325,42 @@ fn a_bad_labels_file_or_recording_is_an_error_naming_the_file() {
 }
 
 #[test]
+fn fixed_size_thresholds_make_the_classes_and_are_stored() {
+    let dir = TempDir::new("build-fixed-sizes");
+    let w = write_recording(dir.path(), "rec", &Script::default());
+    // Widths 20/30/40: below 25 is S, above 35 XL, whatever their mean and spread.
+    let opts = BuildOptions {
+        size_thresholds_px: Some([25.0, 35.0]),
+        ..BuildOptions::default()
+    };
+    let out = dir.join("ds");
+    let meta = build(&[&w], &out, &opts);
+    assert_eq!((meta.small_below_px, meta.xl_above_px), (25.0, 35.0));
+    let sizes = SizeThresholds {
+        small_below: 25.0,
+        xl_above: 35.0,
+    };
+    assert_ne!(sizes, thresholds_of(&w.labels));
+    let d = Dataset::open(&out).unwrap();
+    let test = d.load(Split::Test).unwrap();
+    assert!(!test.is_empty());
+    for s in &test {
+        let target = (!s.target_x_px.is_nan())
+            .then(|| (f64::from(s.target_x_px), f64::from(s.target_width_px)));
+        assert_eq!(usize::from(s.class), class_of(target, 240, sizes));
+    }
+    // With a target 30 px wide all M, 20 px all S and 40 all XL.
+    for (width, size) in [(20.0f32, 0u8), (30.0, 1), (40.0, 2)] {
+        assert!(
+            test.iter()
+                .filter(|s| s.target_width_px == width)
+                .all(|s| s.class % 3 == size),
+            "{width}"
+        );
+    }
+}
+
+#[test]
 fn options_out_of_range_are_refused_naming_the_parameter() {
     let mut bad = BuildOptions {
         train_fraction: 1.5,
@@ -338,6 +374,17 @@ fn options_out_of_range_are_refused_naming_the_parameter() {
         "exposure_shifts[1]"
     );
     bad.exposure_shifts = vec![];
+    bad.size_thresholds_px = Some([110.0, 40.0]);
+    assert_eq!(
+        bad.validate().unwrap_err().parameter(),
+        "size_thresholds_px[1]"
+    );
+    bad.size_thresholds_px = Some([0.0, 40.0]);
+    assert_eq!(
+        bad.validate().unwrap_err().parameter(),
+        "size_thresholds_px[0]"
+    );
+    bad.size_thresholds_px = None;
     bad.accumulator.side = 40;
     assert_eq!(bad.validate().unwrap_err().parameter(), "accumulator.side");
     let e = build_dataset(&[], std::path::Path::new("unused"), &bad, &mut |_| {}).unwrap_err();
