@@ -121,11 +121,11 @@ impl Perception {
 /// against the true one while the prey is visible.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct PerceptionScores {
-    /// Outputs scored, and those whose top class was the truth's.
+    /// Outputs scored.
     pub outputs: u64,
     /// Of `outputs`, those whose top class was the truth's.
     pub correct: u64,
-    /// Outputs of DVS histograms scored, and correct.
+    /// Outputs of DVS histograms scored.
     pub outputs_dvs: u64,
     /// Of `outputs_dvs`, correct.
     pub correct_dvs: u64,
@@ -153,9 +153,7 @@ impl PerceptionScores {
     }
 
     fn output(&mut self, truth_class: usize, o: &CnnOutput) {
-        let best = (0..CNN_OUTPUTS)
-            .max_by(|&a, &b| o.probabilities[a].total_cmp(&o.probabilities[b]))
-            .unwrap_or(0);
+        let best = predator_dataset::eval::predicted_class(&o.probabilities);
         let hit = u64::from(best == truth_class);
         if let Some(row) = self.confusion.get_mut(truth_class) {
             row[best] += 1;
