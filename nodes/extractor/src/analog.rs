@@ -30,6 +30,10 @@ pub struct Analog {
     /// `(s(S) + s(M)/2 + s(XL)/3) / kappa` in metres, at least 0. Meaningful only when N is not
     /// the largest output; the caller decides.
     pub distance_m: f64,
+    /// `|p|` given a prey: `(s(S) + s(M)/2 + s(XL)/3) / (3 kappa (s(S) + s(M) + s(XL)))` in
+    /// metres, the distance of the size outputs alone, whatever weight N has; 0 when every size
+    /// output is 0.
+    pub distance_given_prey_m: f64,
 }
 
 fn mean3(a: f32, b: f32, c: f32) -> f64 {
@@ -59,12 +63,20 @@ impl Analog {
         let small = mean3(o[0], o[3], o[6]);
         let medium = mean3(o[1], o[4], o[7]);
         let xl = mean3(o[2], o[5], o[8]);
-        let distance_m = (small + medium / 2.0 + xl / 3.0) / kappa;
+        let weighted = small + medium / 2.0 + xl / 3.0;
+        let distance_m = weighted / kappa;
+        let sizes = small + medium + xl;
+        let distance_given_prey_m = if sizes > 0.0 {
+            weighted / (3.0 * sizes * kappa)
+        } else {
+            0.0
+        };
         Self {
             dx,
             dy,
             angle_deg,
             distance_m,
+            distance_given_prey_m,
         }
     }
 }
@@ -137,6 +149,31 @@ mod tests {
         assert!((a.angle_deg - 18.434_949).abs() < 1e-4, "{a:?}");
         assert!((bearing_deg(a.angle_deg) - 32.204_324).abs() < 1e-4);
         assert!((a.distance_m - 2.166_667).abs() < 1e-5, "{a:?}");
+    }
+
+    #[test]
+    fn the_distance_given_a_prey_ignores_the_weight_of_none() {
+        // o = C:XL 0.6, N 0.4: |p| = (0.6/3/3)/0.1 = 0.667 m, nearer than a certain XL; given a
+        // prey it is the certain XL's 1.111 m.
+        let mut o = [0.0; CNN_OUTPUTS];
+        o[5] = 0.6;
+        o[9] = 0.4;
+        let a = Analog::of(&o, 3.0, 0.1);
+        assert!(close(a.distance_m, 0.2 / 0.3), "{a:?}");
+        assert!(close(a.distance_given_prey_m, 10.0 / 9.0), "{a:?}");
+        // o = L:S 0.1, C:M 0.3, R:S 0.4, N 0.2: s(S) = 1/6, s(M) = 0.1, s(XL) = 0;
+        // (1/6 + 0.05) / (3 * (1/6 + 0.1) * 0.1) = 0.216667 / 0.08 = 2.708333 m.
+        let mut o = [0.0; CNN_OUTPUTS];
+        o[0] = 0.1;
+        o[4] = 0.3;
+        o[6] = 0.4;
+        o[9] = 0.2;
+        let a = Analog::of(&o, 3.0, 0.1);
+        assert!((a.distance_given_prey_m - 2.708_333).abs() < 1e-5, "{a:?}");
+        // Without N and summing to 1 the two agree; all on N gives 0.
+        let a = Analog::of(&one_hot(4), 3.0, 0.1);
+        assert!(close(a.distance_m, a.distance_given_prey_m), "{a:?}");
+        assert_eq!(Analog::of(&one_hot(9), 3.0, 0.1).distance_given_prey_m, 0.0);
     }
 
     #[test]

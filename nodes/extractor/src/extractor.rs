@@ -193,12 +193,17 @@ impl Extractor {
         let decision = self.constraints.apply_at(self.leaky.update(raw), t_us);
 
         let has_distance = !raw.is_none();
+        let distance_raw_m = if p.distance_given_prey {
+            analog.distance_given_prey_m
+        } else {
+            analog.distance_m
+        };
         let (angle, distance) = if has_distance {
             // A convex combination of in-range values stays in range; the clamps only absorb
             // rounding.
             (
                 self.angle.update(analog.angle_deg, t_us).clamp(0.0, 180.0),
-                self.distance.update(analog.distance_m, t_us).max(0.0),
+                self.distance.update(distance_raw_m, t_us).max(0.0),
             )
         } else {
             // The filters hold; their clocks too, so the next update sees the whole gap.
@@ -221,7 +226,7 @@ impl Extractor {
             // From the published (filtered, maybe quantised) angle, so the two always agree.
             bearing_deg: bearing_deg(angle) as f32,
             distance_raw_m: if has_distance {
-                analog.distance_m as f32
+                distance_raw_m as f32
             } else {
                 0.0
             },

@@ -41,6 +41,13 @@ pub struct ExtractorParams {
     /// certain extra-large one at 1.11 m: the paper's `1/size` shape scaled to the few metres
     /// of the arena, where the small class is the prey far away.
     pub kappa: f64,
+    /// Read the distance from the size outputs alone: `|p|` divided by their share,
+    /// `(s(S) + s(M)/2 + s(XL)/3) / (kappa * (s(S) + s(M) + s(XL)) * 3)`, so the probability the
+    /// CNN gives "no prey" does not pull the prey nearer. The paper's `|p|` shrinks with o(N): a
+    /// CNN that says C:XL 0.6 and N 0.4 puts the prey at 0.67 m, nearer than any certain class,
+    /// and a controller stops there for a goal it has not reached. Equal to `|p|` when o(N) = 0
+    /// and the outputs sum to 1. Default false (the paper's `|p|`).
+    pub distance_given_prey: bool,
     /// Step of the leaky decision states (jAER `VisualiseSteeringConvNet`), dimensionless, in
     /// `(0, 1]`; 1 turns the filter off (every state is 0 or 1 after one output, so the filtered
     /// decision is the argmax). Default 0.5. Any step above 0.5 is no filtering either (after an
@@ -101,6 +108,7 @@ impl Default for ExtractorParams {
         Self {
             r: 3.0,
             kappa: 0.1,
+            distance_given_prey: false,
             leaky_step: 0.5,
             constrain_center_none: true,
             constrain_left_right: true,
@@ -210,6 +218,7 @@ mod tests {
         let p = ExtractorParams::default();
         assert_eq!(p.r, 3.0);
         assert_eq!(p.kappa, 0.1);
+        assert!(!p.distance_given_prey);
         assert_eq!(p.leaky_step, 0.5);
         assert!(p.constrain_center_none);
         assert!(p.constrain_left_right);

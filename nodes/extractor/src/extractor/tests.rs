@@ -491,3 +491,20 @@ fn sensor_time_going_backwards_is_a_new_recording_that_the_old_decisions_cannot_
     // ... and accepted as the first decision of a new recording.
     assert_eq!(pos(&mut e, certain(9), 5 * MS).side, SIDE_NONE);
 }
+
+#[test]
+fn the_distance_given_a_prey_is_published_when_asked_and_the_papers_otherwise() {
+    // C:XL 0.6, N 0.4: the paper's |p| is 0.6/9/0.1 = 0.667 m; given a prey, a certain XL's 1.111.
+    let o = probs(&[(5, 0.6), (9, 0.4)]);
+    let p = pos(&mut extractor(plain()), o, 10 * MS);
+    assert!(close(p.distance_raw_m, 0.6 / 0.9, 1e-5), "{p:?}");
+    assert!(close(p.distance_m, 0.6 / 0.9, 1e-5), "{p:?}");
+    let given = ExtractorParams {
+        distance_given_prey: true,
+        ..plain()
+    };
+    let p = pos(&mut extractor(given), o, 10 * MS);
+    assert!(close(p.distance_raw_m, 10.0 / 9.0, 1e-5), "{p:?}");
+    assert!(close(p.distance_m, 10.0 / 9.0, 1e-5), "{p:?}");
+    assert_eq!(p.flags, POSITION_HAS_DISTANCE);
+}
