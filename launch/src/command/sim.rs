@@ -25,7 +25,8 @@ pub enum SimCommand {
     /// simulated and real recordings through one path. The predator drives itself (it wanders,
     /// and turns towards the prey when it sees it ahead), so the views are those of a chase;
     /// with `--drive chase` the controller of a launch config drives it on the oracle's
-    /// perception, as `sim chase` runs it, so the views are those of the closed loop.
+    /// perception (or, with `--perception cnn`, on the config's own CNN), as `sim chase` runs
+    /// it, so the views are those of the closed loop.
     Record(RecordArgs),
     /// Write what the camera rendered and what it made of it, for an independent check of the
     /// event model: intensity.npy (float32, T x 180 x 240, linear, row 0 at the bottom),
@@ -69,7 +70,7 @@ pub struct RecordArgs {
     pub prey_speed: Option<f64>,
     /// Who drives the predator: `autopilot` (its own driver, the `autopilot` table; world and
     /// camera from their defaults and `--set`) or `chase` (the controller of `--config` on the
-    /// oracle's perception, as `sim chase` runs it; world, camera, oracle, extractor and
+    /// oracle's perception or `--perception`, as `sim chase` runs it; world, camera, oracle, extractor and
     /// controller from that config, `--set` then takes the config's keys, e.g.
     /// `nodes.world.params.people.count=2`, and `--seed` sets its every seed).
     #[arg(long, value_enum, default_value_t = Drive::Autopilot)]
@@ -77,6 +78,11 @@ pub struct RecordArgs {
     /// The simulated launch config of `--drive chase`, e.g. config/sim.toml.
     #[arg(long, value_name = "CONFIG")]
     pub config: Option<PathBuf>,
+    /// Who perceives for the controller of `--drive chase`: `oracle` (the truth's class) or
+    /// `cnn` (the config's accumulator and weights, as `sim chase` runs them), so a recording
+    /// shows the views the CNN's own chase meets, its misses included. Default oracle.
+    #[arg(long, value_enum, value_name = "WHO")]
+    pub perception: Option<Perception>,
 }
 
 /// Who drives the predator of `predator sim record`.
@@ -84,8 +90,8 @@ pub struct RecordArgs {
 pub enum Drive {
     /// The world's [`PredatorAutopilot`].
     Autopilot,
-    /// A launch config's controller on the oracle's perception
-    /// ([`crate::command::sim_chase::ClosedLoop`]).
+    /// A launch config's controller on the oracle's perception, or the CNN's with
+    /// `--perception cnn` ([`crate::command::sim_chase::ClosedLoop`]).
     Chase,
 }
 
@@ -217,8 +223,8 @@ trait Recorded {
     ) -> anyhow::Result<Option<predator_messages::GroundTruth>>;
     /// The world.
     fn world(&self) -> &World;
-    /// The camera, for its APS frame after a render.
-    fn camera(&mut self) -> &mut SimCamera;
+    /// The APS frame the camera finished by the last render, into `frame`; false when none.
+    fn take_aps_frame(&mut self, frame: &mut ApsFrame) -> bool;
 }
 
 impl Recorded for OfflineSim {
@@ -231,8 +237,8 @@ impl Recorded for OfflineSim {
     fn world(&self) -> &World {
         &self.world
     }
-    fn camera(&mut self) -> &mut SimCamera {
-        &mut self.camera
+    fn take_aps_frame(&mut self, frame: &mut ApsFrame) -> bool {
+        self.camera.take_aps_frame(frame)
     }
 }
 
@@ -246,8 +252,8 @@ impl Recorded for ClosedLoop {
     fn world(&self) -> &World {
         ClosedLoop::world(self)
     }
-    fn camera(&mut self) -> &mut SimCamera {
-        ClosedLoop::camera(self)
+    fn take_aps_frame(&mut self, frame: &mut ApsFrame) -> bool {
+        ClosedLoop::take_aps_frame(self, frame)
     }
 }
 
@@ -259,6 +265,9 @@ fn recorded(args: &RecordArgs) -> anyhow::Result<(Box<dyn Recorded>, String, f64
             "--config {} drives by a controller: add --drive chase",
             config.display()
         ),
+        (Drive::Autopilot, None) if args.perception.is_some() => {
+            bail!("--perception is who perceives for a chase: add --drive chase --config CONFIG")
+        }
         (Drive::Autopilot, None) => {
             let mut setup = SimSetup::new(seed, &args.sim.sets)?;
             if let Some(speed) = args.prey_speed {
@@ -280,9 +289,14 @@ fn recorded(args: &RecordArgs) -> anyhow::Result<(Box<dyn Recorded>, String, f64
                 seed: Some(seed),
                 sets,
             };
-            let setup = Setup::load(config, &overrides, None, Some(Perception::Oracle))?;
+            let perception = args.perception.unwrap_or(Perception::Oracle);
+            let setup = Setup::load(config, &overrides, None, Some(perception))?;
             let sim = ClosedLoop::new(&setup)?;
-            Ok((Box::new(sim), format!("sim-chase-seed{seed}"), 0.0))
+            let stem = match perception {
+                Perception::Oracle => format!("sim-chase-seed{seed}"),
+                Perception::Cnn => format!("sim-cnn-chase-seed{seed}"),
+            };
+            Ok((Box::new(sim), stem, 0.0))
         }
     }
 }
@@ -384,7 +398,7 @@ fn record_to(args: &RecordArgs) -> anyhow::Result<RecordSummary> {
         let Some(truth) = sim.step_render(&mut events)? else {
             continue;
         };
-        let has_frame = sim.camera().take_aps_frame(&mut frame);
+        let has_frame = sim.take_aps_frame(&mut frame);
         write_render(&mut out, &events, has_frame.then_some(&*frame))?;
         event_count += events.len() as u64;
         frames += u64::from(has_frame);
@@ -511,6 +525,7 @@ mod tests {
             prey_speed: Some(1.0),
             drive,
             config,
+            perception: None,
         }
     }
 
@@ -537,11 +552,28 @@ mod tests {
     }
 
     #[test]
+    fn a_chase_the_cnn_drives_records_the_aps_frames_the_cnn_saw() {
+        let dir = std::env::temp_dir().join(format!("predator-simrec-cnn-{}", std::process::id()));
+        let mut args = record_args(&dir, Drive::Chase, Some(sim_toml()));
+        args.perception = Some(Perception::Cnn);
+        args.sim.duration = 1.0;
+        let s = record_to(&args).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(s.path.ends_with("sim-cnn-chase-seed6.aedat"), "{s:?}");
+        // 15 APS frames per second: the CNN took each, and each reaches the recording.
+        assert!(s.events > 0 && s.frames >= 14, "{s:?}");
+    }
+
+    #[test]
     fn a_config_without_the_chase_drive_and_a_chase_drive_without_a_config_are_refused() {
         let dir = std::env::temp_dir();
         let e = record_to(&record_args(&dir, Drive::Autopilot, Some(sim_toml()))).unwrap_err();
         assert!(e.to_string().contains("--drive chase"), "{e}");
         let e = record_to(&record_args(&dir, Drive::Chase, None)).unwrap_err();
         assert!(e.to_string().contains("needs --config"), "{e}");
+        let mut args = record_args(&dir, Drive::Autopilot, None);
+        args.perception = Some(Perception::Cnn);
+        let e = record_to(&args).unwrap_err();
+        assert!(e.to_string().contains("--drive chase"), "{e}");
     }
 }

@@ -331,6 +331,8 @@ struct CnnPerception {
     network: predator_inferencer::Stage,
     input: Box<CnnInput>,
     frame: Box<ApsFrame>,
+    /// `frame` came with the last render and nobody has taken it yet.
+    frame_fresh: bool,
 }
 
 impl CnnPerception {
@@ -350,6 +352,7 @@ impl CnnPerception {
             network: predator_inferencer::Stage::new(&model, inferencer.isa()?)?,
             input: Box::default(),
             frame: Box::default(),
+            frame_fresh: false,
         })
     }
 
@@ -372,7 +375,8 @@ impl CnnPerception {
         if let Some(e) = failed {
             return Err(e.into());
         }
-        if camera.take_aps_frame(&mut self.frame) && self.accumulator.aps_wanted() {
+        self.frame_fresh = camera.take_aps_frame(&mut self.frame);
+        if self.frame_fresh && self.accumulator.aps_wanted() {
             self.accumulator.push_aps(&self.frame, &mut self.input)?;
             outputs.push(self.network.infer(&self.input)?);
         }
@@ -415,10 +419,23 @@ impl ClosedLoop {
         &self.world
     }
 
-    /// The camera (for its APS frames after a render; with the CNN's perception the loop
-    /// has taken them).
+    /// The camera.
     pub fn camera(&mut self) -> &mut SimCamera {
         &mut self.camera
+    }
+
+    /// The APS frame the camera finished by the last render, into `frame` (false when none):
+    /// the one the CNN's perception took, or the camera's own for the oracle's.
+    pub fn take_aps_frame(&mut self, frame: &mut ApsFrame) -> bool {
+        match &mut self.cnn {
+            Some(cnn) if cnn.frame_fresh => {
+                cnn.frame_fresh = false;
+                *frame = *cnn.frame;
+                true
+            }
+            Some(_) => false,
+            None => self.camera.take_aps_frame(frame),
+        }
     }
 
     /// How the perception did against the ground truth so far.
