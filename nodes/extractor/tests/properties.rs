@@ -39,7 +39,7 @@ fn range(min: f64, max: f64) -> impl Strategy<Value = f64> {
 fn params() -> impl Strategy<Value = ExtractorParams> {
     (
         (range(1e-6, 1e6), range(1e-6, 1e6), range(1e-3, 1.0)),
-        prop::array::uniform4(any::<bool>()),
+        prop::array::uniform5(any::<bool>()),
         (range(0.0, 2000.0), range(0.0, 2000.0), range(0.001, 2000.0)),
         (any::<bool>(), range(1e-6, 180.0), range(1e-6, 1e6)),
         (any::<bool>(), range(0.0, 200.0), range(0.0, 2000.0)),
@@ -49,6 +49,7 @@ fn params() -> impl Strategy<Value = ExtractorParams> {
                 ExtractorParams {
                     r,
                     kappa,
+                    distance_given_prey: c[4],
                     leaky_step,
                     constrain_center_none: c[0],
                     constrain_left_right: c[1],
