@@ -149,6 +149,8 @@ mod tests {
         assert!((a.angle_deg - 18.434_949).abs() < 1e-4, "{a:?}");
         assert!((bearing_deg(a.angle_deg) - 32.204_324).abs() < 1e-4);
         assert!((a.distance_m - 2.166_667).abs() < 1e-5, "{a:?}");
+        // Given a prey: (1/6 + 0.05) / (3 * (1/6 + 0.1) * 0.1) = 0.216667 / 0.08 = 2.708333 m.
+        assert!((a.distance_given_prey_m - 2.708_333).abs() < 1e-5, "{a:?}");
     }
 
     #[test]
@@ -161,15 +163,6 @@ mod tests {
         let a = Analog::of(&o, 3.0, 0.1);
         assert!(close(a.distance_m, 0.2 / 0.3), "{a:?}");
         assert!(close(a.distance_given_prey_m, 10.0 / 9.0), "{a:?}");
-        // o = L:S 0.1, C:M 0.3, R:S 0.4, N 0.2: s(S) = 1/6, s(M) = 0.1, s(XL) = 0;
-        // (1/6 + 0.05) / (3 * (1/6 + 0.1) * 0.1) = 0.216667 / 0.08 = 2.708333 m.
-        let mut o = [0.0; CNN_OUTPUTS];
-        o[0] = 0.1;
-        o[4] = 0.3;
-        o[6] = 0.4;
-        o[9] = 0.2;
-        let a = Analog::of(&o, 3.0, 0.1);
-        assert!((a.distance_given_prey_m - 2.708_333).abs() < 1e-5, "{a:?}");
         // Without N and summing to 1 the two agree; all on N gives 0.
         let a = Analog::of(&one_hot(4), 3.0, 0.1);
         assert!(close(a.distance_m, a.distance_given_prey_m), "{a:?}");
