@@ -136,6 +136,13 @@ pub fn stop(args: &StopArgs) -> anyhow::Result<()> {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+    // The launcher removes the instance's files when it ends, but leaves them while another
+    // node of the instance is alive, and this command's own node may still have been going
+    // away then (a loaded machine): with the launcher gone, whoever is last cleans up. Files a
+    // live probe holds stay.
+    if let Err(e) = crate::cleanup::finish(instance) {
+        tracing::warn!(error = %e, "cannot clean up the instance's iceoryx2 files");
+    }
     println!("stopped instance `{}`", instance.name());
     Ok(())
 }
