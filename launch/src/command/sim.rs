@@ -70,8 +70,8 @@ pub struct RecordArgs {
     pub prey_speed: Option<f64>,
     /// Who drives the predator: `autopilot` (its own driver, the `autopilot` table; world and
     /// camera from their defaults and `--set`) or `chase` (the controller of `--config` on the
-    /// oracle's perception or `--perception`, as `sim chase` runs it; world, camera, oracle, extractor and
-    /// controller from that config, `--set` then takes the config's keys, e.g.
+    /// perception `--perception` names, as `sim chase` runs it; world, camera, oracle,
+    /// extractor and controller from that config, `--set` then takes the config's keys, e.g.
     /// `nodes.world.params.people.count=2`, and `--seed` sets its every seed).
     #[arg(long, value_enum, default_value_t = Drive::Autopilot)]
     pub drive: Drive,

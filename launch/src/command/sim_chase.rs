@@ -419,11 +419,6 @@ impl ClosedLoop {
         &self.world
     }
 
-    /// The camera.
-    pub fn camera(&mut self) -> &mut SimCamera {
-        &mut self.camera
-    }
-
     /// The APS frame the camera finished by the last render, into `frame` (false when none):
     /// the one the CNN's perception took, or the camera's own for the oracle's.
     pub fn take_aps_frame(&mut self, frame: &mut ApsFrame) -> bool {
