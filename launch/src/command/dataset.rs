@@ -14,9 +14,10 @@ pub enum DatasetCommand {
     /// file beside it (`<stem>-targets.txt`): DVS histograms and APS frames as the live
     /// accumulator makes them, labelled L/C/R by the third of the width that holds the target
     /// and S/M/XL by thresholds at the mean -+ one standard deviation of the labelled widths (N
-    /// without a target); each recording's first 80% of time is the train split, the rest the
-    /// test split; the train split is augmented (mirror with L and R swapped, exposure shifts
-    /// of the APS inputs).
+    /// without a target; or by fixed widths, or by the true distances `predator sim record`
+    /// writes beside its labels, see `--options`); each recording's first 80% of time is the
+    /// train split, the rest the test split; the train split is augmented (mirror with L and R
+    /// swapped, exposure shifts of the APS inputs).
     Build {
         /// The recordings.
         #[arg(required = true, value_parser = super::input_file)]
@@ -25,9 +26,9 @@ pub enum DatasetCommand {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
         /// Accumulator parameters and options as a TOML file (keys: `train_fraction`,
-        /// `mirror`, `exposure_shifts`, `size_thresholds_px`, and an `[accumulator]` table;
-        /// config/dataset.toml documents each, as the shipped weights' dataset used them);
-        /// default: the defaults.
+        /// `mirror`, `exposure_shifts`, `size_thresholds_px` or `size_distances_m`, and an
+        /// `[accumulator]` table; config/dataset.toml documents each, as the shipped weights'
+        /// dataset used them); default: the defaults.
         #[arg(long, value_name = "FILE", value_parser = super::input_file)]
         options: Option<PathBuf>,
         /// No augmentation.
@@ -65,15 +66,20 @@ impl DatasetCommand {
             bar.set(done, p.recordings as f64, &note);
         })?;
         bar.finish();
+        let sizes = match meta.size_distances_m {
+            Some([xl, small]) => format!("sizes by distance: XL within {xl} m, S beyond {small} m"),
+            None => format!(
+                "size thresholds S < {:.1} px, XL > {:.1} px",
+                meta.small_below_px, meta.xl_above_px
+            ),
+        };
         println!(
-            "{}: {} train and {} test inputs ({}x{}), size thresholds S < {:.1} px, XL > {:.1} px",
+            "{}: {} train and {} test inputs ({}x{}), {sizes}",
             out.display(),
             meta.train.total,
             meta.test.total,
             meta.side,
             meta.side,
-            meta.small_below_px,
-            meta.xl_above_px
         );
         Ok(())
     }
@@ -102,6 +108,7 @@ mod tests {
         ));
         let opts = read_options(path).unwrap();
         assert_eq!(opts.size_thresholds_px, Some([55.0, 152.0]));
+        assert_eq!(opts.size_distances_m, None);
         let defaults = BuildOptions::default();
         assert_eq!(
             (opts.train_fraction, opts.mirror, &opts.exposure_shifts),

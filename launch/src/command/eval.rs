@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use predator_dataset::{collect_samples, evaluate, evaluate_dataset, Dataset, Split};
+use predator_dataset::{collect_samples, evaluate, evaluate_dataset, Dataset, Sizes, Split};
 use predator_inferencer::Model;
 use predator_oracle::truth::SizeThresholds;
 
@@ -26,20 +26,27 @@ pub struct EvalArgs {
     /// Write confusion.png and bearing.png (estimated against true angle) to this folder.
     #[arg(long, value_name = "DIR")]
     pub plots: Option<PathBuf>,
-    /// With recordings: label sizes by this dataset's thresholds (those the model was trained
-    /// on, `small_below_px` and `xl_above_px` of its dataset.json), not by the mean -+ one
+    /// With recordings: label sizes as this dataset did (those the model was trained on: the
+    /// widths `small_below_px` and `xl_above_px` of its dataset.json, or its
+    /// `size_distances_m`, which need each recording's distances file), not by the mean -+ one
     /// standard deviation of the given recordings' own labelled widths (the default).
     #[arg(long, value_name = "DATASET")]
     pub sizes_from: Option<PathBuf>,
 }
 
-/// The size thresholds stored with the dataset at `dir`.
-fn sizes_of(dir: &std::path::Path) -> anyhow::Result<SizeThresholds> {
+/// The sizes stored with the dataset at `dir`.
+fn sizes_of(dir: &std::path::Path) -> anyhow::Result<Sizes> {
     let dataset = Dataset::open(dir)?;
     let meta = dataset.meta();
-    Ok(SizeThresholds {
-        small_below: meta.small_below_px,
-        xl_above: meta.xl_above_px,
+    Ok(match meta.size_distances_m {
+        Some([xl_within_m, small_beyond_m]) => Sizes::Distances {
+            xl_within_m,
+            small_beyond_m,
+        },
+        None => Sizes::Widths(SizeThresholds {
+            small_below: meta.small_below_px,
+            xl_above: meta.xl_above_px,
+        }),
     })
 }
 
@@ -134,7 +141,24 @@ mod tests {
         meta.xl_above_px = 115.25;
         writer.finish(meta).unwrap();
         let sizes = sizes_of(&dir).unwrap();
-        assert_eq!((sizes.small_below, sizes.xl_above), (48.5, 115.25));
+        let widths = SizeThresholds {
+            small_below: 48.5,
+            xl_above: 115.25,
+        };
+        assert_eq!(sizes, Sizes::Widths(widths));
+        // A dataset sized by distance hands its distances on.
+        let by_distance = dir.join("by-distance");
+        let writer = DatasetWriter::create(&by_distance, 36).unwrap();
+        let mut meta = DatasetMeta::new(36, 240, 180);
+        meta.size_distances_m = Some([0.8, 2.5]);
+        writer.finish(meta).unwrap();
+        assert_eq!(
+            sizes_of(&by_distance).unwrap(),
+            Sizes::Distances {
+                xl_within_m: 0.8,
+                small_beyond_m: 2.5
+            }
+        );
         let weights = dir.join("w.safetensors");
         Model::random(&predator_inferencer::Arch::pred18(36), 1)
             .unwrap()

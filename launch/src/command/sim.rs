@@ -8,6 +8,7 @@ use anyhow::{bail, Context};
 use predator_camera::CameraParams;
 use predator_messages::{ApsFrame, DvsEvent, WorldState};
 use predator_sensor::aedat2::Aedat2Writer;
+use predator_sensor::distances::write_distances;
 use predator_sensor::labels::{write_labels, Label, Target};
 use predator_sensor::{SimCamera, SimParams};
 use predator_world::{AutopilotParams, PredatorAutopilot, World, WorldParams};
@@ -22,7 +23,8 @@ use crate::progress::ProgressBar;
 pub enum SimCommand {
     /// Record simulated chases as PRED18's data ships: an AEDAT 2.0 recording (DVS events and
     /// APS frames) with a TargetLabeler file beside it, so training and evaluation read
-    /// simulated and real recordings through one path. The predator drives itself (it wanders,
+    /// simulated and real recordings through one path, and the prey's true distance at each
+    /// label (`<stem>-distances.txt`, for `dataset build`'s `size_distances_m`). The predator drives itself (it wanders,
     /// and turns towards the prey when it sees it ahead), so the views are those of a chase;
     /// with `--drive chase` the controller of a launch config drives it on the oracle's
     /// perception (or, with `--perception cnn`, on the config's own CNN), as `sim chase` runs
@@ -349,6 +351,8 @@ struct RecordSummary {
     path: PathBuf,
     /// Its TargetLabeler file.
     labels_path: PathBuf,
+    /// The true distance at each label (`<stem>-distances.txt`).
+    distances_path: PathBuf,
     /// Events written.
     events: u64,
     /// APS frames written.
@@ -366,7 +370,7 @@ struct RecordSummary {
 fn record(args: &RecordArgs) -> anyhow::Result<()> {
     let s = record_to(args)?;
     eprintln!(
-        "wrote {} ({} events, {} APS frames, {} s; the predator drove {:.1} m, {} captures) and {} ({} labels, {} with the target)",
+        "wrote {} ({} events, {} APS frames, {} s; the predator drove {:.1} m, {} captures), {} ({} labels, {} with the target) and {}",
         s.path.display(),
         s.events,
         s.frames,
@@ -375,7 +379,8 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
         s.captures,
         s.labels_path.display(),
         s.labels,
-        s.labels_with_target
+        s.labels_with_target,
+        s.distances_path.display()
     );
     Ok(())
 }
@@ -389,7 +394,7 @@ fn record_to(args: &RecordArgs) -> anyhow::Result<RecordSummary> {
     let mut out = writer(&path)?;
     let label_period_us = (1e6 / if label_hz > 0.0 { label_hz } else { 100.0 }) as i64;
     let mut next_label_us = 0;
-    let mut labels = Vec::new();
+    let (mut labels, mut distances) = (Vec::new(), Vec::new());
     let (mut events, mut frame) = (Vec::new(), Box::<ApsFrame>::default());
     let (mut event_count, mut frames) = (0u64, 0u64);
     let mut bar = ProgressBar::new("sim record");
@@ -415,6 +420,8 @@ fn record_to(args: &RecordArgs) -> anyhow::Result<RecordSummary> {
                     height: truth.height_px.round() as i32,
                 }),
             });
+            let seen = truth.has_target == 1;
+            distances.push((t, if seen { truth.distance_m } else { f32::NAN }));
             next_label_us = t + label_period_us;
         }
         bar.set(
@@ -432,10 +439,15 @@ fn record_to(args: &RecordArgs) -> anyhow::Result<RecordSummary> {
     let file = std::fs::File::create(&label_path)
         .with_context(|| format!("cannot create {}", label_path.display()))?;
     write_labels(file, &labels)?;
+    let distances_path = args.sim.out.join(format!("{stem}-distances.txt"));
+    let file = std::fs::File::create(&distances_path)
+        .with_context(|| format!("cannot create {}", distances_path.display()))?;
+    write_distances(file, &distances)?;
     let stats = sim.world().stats();
     Ok(RecordSummary {
         path,
         labels_path: label_path,
+        distances_path,
         events: event_count,
         frames,
         labels: labels.len(),
@@ -542,7 +554,16 @@ mod tests {
         let s = record_to(&args).unwrap();
         let labels = std::fs::File::open(&s.labels_path).unwrap();
         let parsed = predator_sensor::labels::parse_labels(labels).unwrap();
+        let distances = std::fs::File::open(&s.distances_path).unwrap();
+        let distances = predator_sensor::distances::parse_distances(distances).unwrap();
         let _ = std::fs::remove_dir_all(&dir);
+        // One distance per label at its time, a number exactly where the label has a target.
+        assert_eq!(distances.len(), s.labels);
+        for label in parsed.labels() {
+            let d = distances.at(label.t_us).unwrap();
+            assert_eq!(d.is_nan(), label.target.is_none(), "{label:?}: {d}");
+            assert!(d.is_nan() || (0.3..30.0).contains(&d), "{label:?}: {d}");
+        }
         assert!(s.path.ends_with("sim-chase-seed6.aedat"), "{s:?}");
         assert!(s.events > 0 && s.frames > 0, "{s:?}");
         assert_eq!(parsed.labels().len(), s.labels);

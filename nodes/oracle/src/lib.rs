@@ -31,7 +31,7 @@ use predator_messages::{CnnOutput, GroundTruth, Stamp, CNN_OUTPUTS};
 use predator_runtime::{Bounds, ParamError, Relation, StageParams};
 use serde::{Deserialize, Serialize};
 
-use truth::{class_of, SizeThresholds};
+use truth::{class_of, size_of_distance, SizeThresholds};
 
 /// Parameters of the oracle stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -175,14 +175,7 @@ impl Oracle {
         let distance = f64::from(truth.distance_m);
         Ok(match self.distances {
             Some((xl, small)) if distance.is_finite() => {
-                let size = if distance <= xl {
-                    2
-                } else if distance > small {
-                    0
-                } else {
-                    1
-                };
-                class / 3 * 3 + size
+                class / 3 * 3 + size_of_distance(distance, xl, small)
             }
             _ => class,
         })

@@ -36,6 +36,18 @@ impl SizeThresholds {
     }
 }
 
+/// The size class (0 S, 1 M, 2 XL) of a prey `distance_m` from the camera: XL within
+/// `xl_within_m`, S beyond `small_beyond_m`, else M.
+pub fn size_of_distance(distance_m: f64, xl_within_m: f64, small_beyond_m: f64) -> usize {
+    if distance_m <= xl_within_m {
+        2
+    } else if distance_m > small_beyond_m {
+        0
+    } else {
+        1
+    }
+}
+
 /// The class index (paper order: 0 L:S .. 8 R:XL, 9 N) of a box centred at `x` with width
 /// `width` on a sensor `sensor_width` wide; `None` for no prey.
 pub fn class_of(target: Option<(f64, f64)>, sensor_width: u16, sizes: SizeThresholds) -> usize {

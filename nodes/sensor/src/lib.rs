@@ -24,6 +24,7 @@ pub mod aedat2;
 pub mod aedat3;
 pub mod aedat4;
 mod chain;
+pub mod distances;
 pub mod dvnet;
 mod io;
 pub mod labels;

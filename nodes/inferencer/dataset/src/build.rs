@@ -8,7 +8,10 @@
 //! end); an input at a time no label covers is left out. The class is
 //! [`predator_oracle::truth::class_of`]: the side from the target's x in thirds of the sensor
 //! width, the size from thresholds at the mean -+ one standard deviation of all labelled box
-//! widths of all the recordings' label files, N for "labelled: no target".
+//! widths of all the recordings' label files, N for "labelled: no target". The sizes can
+//! instead come from fixed widths ([`BuildOptions::size_thresholds_px`]) or, for the
+//! simulator's recordings, from the true distance written beside the labels
+//! ([`BuildOptions::size_distances_m`], [`predator_sensor::distances`]).
 //!
 //! The split is by time within each recording: inputs in the first
 //! [`BuildOptions::train_fraction`] of its duration (first to last event or frame) go to the
@@ -28,8 +31,9 @@ use predator_accumulator::{
     SetupError,
 };
 use predator_messages::CnnInput;
-use predator_oracle::truth::{class_of, SizeThresholds};
+use predator_oracle::truth::{class_of, size_of_distance, SizeThresholds};
 use predator_runtime::{Bounds, ParamError, Relation};
+use predator_sensor::distances::{self, parse_distances, DistanceError, Distances};
 use predator_sensor::labels::{beside, parse_labels, LabelError, Labels};
 use predator_sensor::recording::{Recording, RecordingError};
 use serde::{Deserialize, Serialize};
@@ -64,6 +68,53 @@ pub struct BuildOptions {
     /// metres that does not move with the data, e.g. `[40, 110]`, the oracle's: XL where the
     /// world counts a capture, so a network and the controller tuned on the oracle agree on it.
     pub size_thresholds_px: Option<[f64; 2]>,
+    /// Size by the prey's true distance instead of its box, `[xl_within_m, small_beyond_m]`:
+    /// XL within the first, S beyond the second, in metres from the camera, e.g. `[0.9, 2.4]`,
+    /// the oracle's. Each recording then needs the distances file `predator sim record`
+    /// writes beside its labels (`<stem>-distances.txt`); real recordings have none. A box
+    /// clipped by the image border (a prey close and to one side) is narrower than the prey,
+    /// so widths call it M where the oracle, which the controller is tuned on, says XL.
+    /// Default none: by box width. Not together with `size_thresholds_px`.
+    pub size_distances_m: Option<[f64; 2]>,
+}
+
+/// What makes the size classes of labelled inputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Sizes {
+    /// The label box's width against these thresholds.
+    Widths(SizeThresholds),
+    /// The prey's true distance at the label (`<stem>-distances.txt`): XL within
+    /// `xl_within_m`, S beyond `small_beyond_m`, metres.
+    Distances {
+        /// XL within this distance.
+        xl_within_m: f64,
+        /// S beyond this distance.
+        small_beyond_m: f64,
+    },
+}
+
+impl Sizes {
+    /// The class of a prey at `x` with box width `width` (from [`class_of`]), resized by the
+    /// distance `distance_m` when these sizes are distances.
+    fn class(&self, target: Option<(f64, f64)>, distance_m: f64, sensor_width: u16) -> usize {
+        match *self {
+            Self::Widths(t) => class_of(target, sensor_width, t),
+            Self::Distances {
+                xl_within_m,
+                small_beyond_m,
+            } => {
+                let zero = SizeThresholds {
+                    small_below: 0.0,
+                    xl_above: 0.0,
+                };
+                let class = class_of(target, sensor_width, zero);
+                if target.is_none() {
+                    return class;
+                }
+                class / 3 * 3 + size_of_distance(distance_m, xl_within_m, small_beyond_m)
+            }
+        }
+    }
 }
 
 impl Default for BuildOptions {
@@ -74,6 +125,7 @@ impl Default for BuildOptions {
             mirror: true,
             exposure_shifts: vec![-0.1, 0.1],
             size_thresholds_px: None,
+            size_distances_m: None,
         }
     }
 }
@@ -110,12 +162,37 @@ impl BuildOptions {
                 small,
             )?;
         }
+        if let Some([xl, small]) = self.size_distances_m {
+            let metres = Bounds::closed(0.05, 100.0);
+            ParamError::check("size_distances_m[0]", xl, metres)?;
+            ParamError::check("size_distances_m[1]", small, metres)?;
+            ParamError::check_order(
+                "size_distances_m[1]",
+                small,
+                Relation::Above,
+                "size_distances_m[0]",
+                xl,
+            )?;
+            if self.size_thresholds_px.is_some() {
+                return Err(ParamError::Unusable {
+                    parameter: "size_distances_m".into(),
+                    value: format!("[{xl}, {small}]"),
+                    source: "sizes come from distances or from size_thresholds_px, not both".into(),
+                });
+            }
+        }
         Ok(())
     }
 
-    /// The size thresholds of `recordings` under these options: the fixed ones, else the
-    /// labels' mean -+ one standard deviation.
-    pub fn sizes_of(&self, recordings: &[LabelledRecording]) -> Option<SizeThresholds> {
+    /// The sizes of `recordings` under these options: the distances, else the fixed widths,
+    /// else the labels' mean -+ one standard deviation.
+    pub fn sizes_of(&self, recordings: &[LabelledRecording]) -> Option<Sizes> {
+        if let Some([xl_within_m, small_beyond_m]) = self.size_distances_m {
+            return Some(Sizes::Distances {
+                xl_within_m,
+                small_beyond_m,
+            });
+        }
         match self.size_thresholds_px {
             Some([small_below, xl_above]) => Some(SizeThresholds {
                 small_below,
@@ -123,6 +200,7 @@ impl BuildOptions {
             }),
             None => size_thresholds(recordings),
         }
+        .map(Sizes::Widths)
     }
 }
 
@@ -176,6 +254,32 @@ pub enum BuildError {
         /// Why (with the line).
         #[source]
         source: LabelError,
+    },
+    /// Sizes by distance, and a recording without its distances file.
+    #[error("{file}: cannot open it ({source}); sizes by distance need the distances file `predator sim record` writes beside each recording's labels")]
+    DistancesIo {
+        /// The distances file.
+        file: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A distances file that cannot be parsed.
+    #[error("{file}: {source}")]
+    Distances {
+        /// The distances file.
+        file: PathBuf,
+        /// Why (with the line).
+        #[source]
+        source: DistanceError,
+    },
+    /// A label with a target whose time has no distance (or NaN) in the distances file.
+    #[error("{file}: no distance for the label at {t_us} µs, which has a target")]
+    NoDistance {
+        /// The distances file.
+        file: PathBuf,
+        /// The label's time, µs.
+        t_us: i64,
     },
     /// A recording that cannot be read (the error names it).
     #[error(transparent)]
@@ -260,6 +364,30 @@ pub fn load_labels(recording: &Path) -> Result<LabelledRecording, BuildError> {
     })
 }
 
+/// The distances file beside `recording`'s labels, checked to hold a finite distance for every
+/// label with a target.
+fn load_distances(recording: &LabelledRecording) -> Result<Distances, BuildError> {
+    let file = distances::path_beside(&recording.path);
+    let opened = File::open(&file).map_err(|source| BuildError::DistancesIo {
+        file: file.clone(),
+        source,
+    })?;
+    let parsed = parse_distances(opened).map_err(|source| BuildError::Distances {
+        file: file.clone(),
+        source,
+    })?;
+    for label in recording.labels.labels() {
+        let known = parsed.at(label.t_us).is_some_and(f32::is_finite);
+        if label.target.is_some() && !known {
+            return Err(BuildError::NoDistance {
+                file,
+                t_us: label.t_us,
+            });
+        }
+    }
+    Ok(parsed)
+}
+
 /// The size thresholds of a set of labelled recordings: mean -+ one standard deviation of every
 /// labelled box width; `None` when no label has a box of positive width.
 pub fn size_thresholds(recordings: &[LabelledRecording]) -> Option<SizeThresholds> {
@@ -289,14 +417,14 @@ pub struct Scan {
 }
 
 /// Runs the accumulator over one recording and hands every labelled input to `sink` as an
-/// original [`Sample`] of recording index `index` (class from `sizes`; thresholds of 0 when
-/// `None`). `progress` gets the bytes read after each packet (`done` stays false: the caller
+/// original [`Sample`] of recording index `index` (class from `sizes`; width thresholds of 0
+/// when `None`; by distance, the recording's distances file is read first). `progress` gets the bytes read after each packet (`done` stays false: the caller
 /// reports the end).
 pub fn scan_recording(
     recording: &LabelledRecording,
     index: u32,
     params: &AccumulatorParams,
-    sizes: Option<SizeThresholds>,
+    sizes: Option<Sizes>,
     progress: &mut dyn FnMut(u64, u64),
     sink: &mut dyn FnMut(Sample) -> Result<(), BuildError>,
 ) -> Result<Scan, BuildError> {
@@ -309,16 +437,23 @@ pub fn scan_recording(
             recording: path.to_path_buf(),
             source,
         })?;
-    let sizes = sizes.unwrap_or(SizeThresholds {
+    let sizes = sizes.unwrap_or(Sizes::Widths(SizeThresholds {
         small_below: 0.0,
         xl_above: 0.0,
-    });
+    }));
+    let distances = match sizes {
+        Sizes::Distances { .. } => load_distances(recording)?,
+        Sizes::Widths(_) => Distances::default(),
+    };
     let label = |origin: u8, t_us: i64, values: &[f32]| -> Option<Sample> {
-        let target = recording.labels.at(t_us)?.target;
-        let class = class_of(
+        let label = recording.labels.at(t_us)?;
+        let target = label.target;
+        // `load_distances` checked that every label with a target has one.
+        let distance = distances.at(label.t_us).map_or(f64::NAN, f64::from);
+        let class = sizes.class(
             target.map(|t| (f64::from(t.x), f64::from(t.width))),
+            distance,
             width,
-            sizes,
         );
         Some(Sample {
             class: class as u8,
@@ -531,9 +666,16 @@ pub fn build_dataset(
     }
     let (sensor_width, sensor_height) = sensor.unwrap_or((0, 0));
     let mut meta = DatasetMeta::new(side, sensor_width, sensor_height);
-    if let Some(s) = sizes {
-        meta.small_below_px = s.small_below;
-        meta.xl_above_px = s.xl_above;
+    match sizes {
+        Some(Sizes::Widths(s)) => {
+            meta.small_below_px = s.small_below;
+            meta.xl_above_px = s.xl_above;
+        }
+        Some(Sizes::Distances {
+            xl_within_m,
+            small_beyond_m,
+        }) => meta.size_distances_m = Some([xl_within_m, small_beyond_m]),
+        None => {}
     }
     meta.recordings = infos;
     meta.augmentation = Augmentation {
@@ -582,17 +724,18 @@ pub struct Collected {
     pub sensor_width: u16,
     /// Sensor height in pixels.
     pub sensor_height: u16,
-    /// The size thresholds the classes were made with.
-    pub sizes: Option<SizeThresholds>,
+    /// The sizes the classes were made with.
+    pub sizes: Option<Sizes>,
 }
 
 /// The labelled inputs of `recordings` in memory, for evaluating a model on recordings
-/// directly: the same inputs and labels as [`build_dataset`], with the size thresholds `sizes`
-/// (those of the training dataset, say) or, when `None`, those of these recordings' labels.
+/// directly: the same inputs and labels as [`build_dataset`], with the sizes `sizes` (those of
+/// the training dataset, say) or, when `None`, the width thresholds of these recordings'
+/// labels.
 pub fn collect_samples(
     recordings: &[PathBuf],
     params: &AccumulatorParams,
-    sizes: Option<SizeThresholds>,
+    sizes: Option<Sizes>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Collected, BuildError> {
     params
@@ -605,7 +748,7 @@ pub fn collect_samples(
         .iter()
         .map(|p| load_labels(p))
         .collect::<Result<Vec<_>, _>>()?;
-    let sizes = sizes.or_else(|| size_thresholds(&labelled));
+    let sizes = sizes.or_else(|| size_thresholds(&labelled).map(Sizes::Widths));
     let (mut samples, mut sensor) = (Vec::new(), None);
     let n = labelled.len();
     for (i, rec) in labelled.iter().enumerate() {

@@ -38,7 +38,9 @@ pub mod eval;
 pub mod format;
 mod plot;
 
-pub use build::{build_dataset, collect_samples, BuildError, BuildOptions, Collected, Progress};
+pub use build::{
+    build_dataset, collect_samples, BuildError, BuildOptions, Collected, Progress, Sizes,
+};
 pub use eval::{evaluate, evaluate_dataset, EvalError, Evaluation, Evaluator};
 pub use format::*;
 pub use plot::PlotError;

@@ -1,7 +1,7 @@
 //! Building datasets from small recordings written here.
 
 use predator_accumulator::{Accumulator, AccumulatorParams};
-use predator_dataset::build::{collect_samples, is_train, BuildError};
+use predator_dataset::build::{collect_samples, is_train, BuildError, Sizes};
 use predator_dataset::{
     build_dataset, BuildOptions, Dataset, DatasetMeta, Progress, Sample, Split, AUGMENTED_EXPOSURE,
     AUGMENTED_MIRROR, ORIGIN_APS, ORIGIN_DVS,
@@ -360,6 +360,120 @@ fn fixed_size_thresholds_make_the_classes_and_are_stored() {
     }
 }
 
+/// Writes `<stem>-distances.txt` beside `w`: for each label, `distance(label)` (NaN without a
+/// target).
+fn write_distances_of(w: &Written, distance: impl Fn(&Label) -> f32) -> std::path::PathBuf {
+    let rows: Vec<(i64, f32)> = w
+        .labels
+        .iter()
+        .map(|l| {
+            (
+                l.t_us,
+                if l.target.is_some() {
+                    distance(l)
+                } else {
+                    f32::NAN
+                },
+            )
+        })
+        .collect();
+    let path = predator_sensor::distances::path_beside(&w.path);
+    let file = std::fs::File::create(&path).unwrap();
+    predator_sensor::distances::write_distances(file, &rows).unwrap();
+    path
+}
+
+#[test]
+fn sizes_by_distance_come_from_the_distances_file_whatever_the_width() {
+    let dir = TempDir::new("build-distance-sizes");
+    let w = write_recording(dir.path(), "rec", &Script::default());
+    // The distance follows the label's time, not its width: 0.5 m (XL), 1.5 m (M), 3 m (S) in
+    // turn, so every width meets every size.
+    let metres = |l: &Label| [0.5f32, 1.5, 3.0][(l.t_us / 10_000 % 3) as usize];
+    write_distances_of(&w, metres);
+    let opts = BuildOptions {
+        size_distances_m: Some([0.9, 2.4]),
+        train_fraction: 0.0,
+        ..BuildOptions::default()
+    };
+    let out = dir.join("ds");
+    let meta = build(&[&w], &out, &opts);
+    assert_eq!(meta.size_distances_m, Some([0.9, 2.4]));
+    assert_eq!((meta.small_below_px, meta.xl_above_px), (0.0, 0.0));
+    // dataset.json keeps it.
+    let reopened = Dataset::open(&out).unwrap();
+    assert_eq!(reopened.meta().size_distances_m, Some([0.9, 2.4]));
+    let test = reopened.load(Split::Test).unwrap();
+    let labels = Labels::new(w.labels.clone(), 50_000);
+    let zero = SizeThresholds {
+        small_below: 0.0,
+        xl_above: 0.0,
+    };
+    let mut sizes_seen = [0usize; 3];
+    for s in &test {
+        let label = labels.at(s.t_us).unwrap();
+        let side_only = class_of(
+            label.target.map(|t| (f64::from(t.x), f64::from(t.width))),
+            240,
+            zero,
+        );
+        let expected = match label.target {
+            None => side_only,
+            Some(_) => {
+                let size = [2, 1, 0][(label.t_us / 10_000 % 3) as usize];
+                sizes_seen[size] += 1;
+                side_only / 3 * 3 + size
+            }
+        };
+        assert_eq!(usize::from(s.class), expected, "input at {} µs", s.t_us);
+    }
+    assert!(sizes_seen.iter().all(|&n| n > 3), "{sizes_seen:?}");
+    // Evaluation on the recording with the dataset's sizes labels it the same way.
+    let c = collect_samples(
+        std::slice::from_ref(&w.path),
+        &opts.accumulator,
+        Some(Sizes::Distances {
+            xl_within_m: 0.9,
+            small_beyond_m: 2.4,
+        }),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(c.samples.len(), test.len());
+    assert!(c.samples.iter().zip(&test).all(|(a, b)| same(a, b)));
+}
+
+#[test]
+fn sizes_by_distance_refuse_a_missing_or_incomplete_distances_file_naming_it() {
+    let dir = TempDir::new("build-distance-missing");
+    let w = write_recording(dir.path(), "rec", &Script::default());
+    let opts = BuildOptions {
+        size_distances_m: Some([0.9, 2.4]),
+        ..BuildOptions::default()
+    };
+    let paths = [w.path.clone()];
+    let e = build_dataset(&paths, &dir.join("ds"), &opts, &mut |_| {}).unwrap_err();
+    assert!(matches!(e, BuildError::DistancesIo { .. }), "{e}");
+    assert!(e.to_string().contains("rec-distances.txt"), "{e}");
+    // A label with a target whose distance is NaN: named with its time.
+    let first = w.labels.iter().find(|l| l.target.is_some()).unwrap().t_us;
+    let file = write_distances_of(&w, |l| if l.t_us == first { f32::NAN } else { 1.0 });
+    let e = build_dataset(&paths, &dir.join("ds"), &opts, &mut |_| {}).unwrap_err();
+    match &e {
+        BuildError::NoDistance { file: f, t_us } => assert_eq!((f, *t_us), (&file, first)),
+        other => panic!("{other}"),
+    }
+    assert!(e.to_string().contains(&format!("{first} µs")), "{e}");
+    // A malformed line: the file and the line.
+    std::fs::write(&file, "10 1.0\n20 far\n").unwrap();
+    let e = build_dataset(&paths, &dir.join("ds"), &opts, &mut |_| {}).unwrap_err();
+    assert!(matches!(e, BuildError::Distances { .. }), "{e}");
+    assert!(
+        e.to_string().contains("rec-distances.txt") && e.to_string().contains("line 2"),
+        "{e}"
+    );
+}
+
 #[test]
 fn options_out_of_range_are_refused_naming_the_parameter() {
     let mut bad = BuildOptions {
@@ -385,6 +499,22 @@ fn options_out_of_range_are_refused_naming_the_parameter() {
         "size_thresholds_px[0]"
     );
     bad.size_thresholds_px = None;
+    bad.size_distances_m = Some([2.4, 0.9]);
+    assert_eq!(
+        bad.validate().unwrap_err().parameter(),
+        "size_distances_m[1]"
+    );
+    bad.size_distances_m = Some([0.0, 0.9]);
+    assert_eq!(
+        bad.validate().unwrap_err().parameter(),
+        "size_distances_m[0]"
+    );
+    // Distances or widths, not both.
+    bad.size_distances_m = Some([0.9, 2.4]);
+    bad.size_thresholds_px = Some([55.0, 152.0]);
+    assert_eq!(bad.validate().unwrap_err().parameter(), "size_distances_m");
+    bad.size_thresholds_px = None;
+    bad.size_distances_m = None;
     bad.accumulator.side = 40;
     assert_eq!(bad.validate().unwrap_err().parameter(), "accumulator.side");
     let e = build_dataset(&[], std::path::Path::new("unused"), &bad, &mut |_| {}).unwrap_err();
@@ -495,12 +625,12 @@ fn collected_samples_are_the_inputs_a_held_out_build_writes() {
     let c = collect_samples(
         std::slice::from_ref(&w.path),
         &opts.accumulator,
-        Some(sizes),
+        Some(Sizes::Widths(sizes)),
         &mut |_| {},
     )
     .unwrap();
     assert!(c.samples.iter().all(|s| s.class == 9 || s.class % 3 == 0));
-    assert_eq!(c.sizes, Some(sizes));
+    assert_eq!(c.sizes, Some(Sizes::Widths(sizes)));
 }
 
 #[test]

@@ -182,6 +182,11 @@ pub struct DatasetMeta {
     pub small_below_px: f64,
     /// A box wider than this (pixels) is XL: mean + one standard deviation (0 when none).
     pub xl_above_px: f64,
+    /// The classes were sized by the prey's true distance, not by these widths (which are then
+    /// 0): `[xl_within_m, small_beyond_m]` (XL within the first, S beyond the second, metres
+    /// from the camera). Absent: sized by width.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size_distances_m: Option<[f64; 2]>,
     /// The recordings, in [`Sample::recording`] order.
     pub recordings: Vec<RecordingInfo>,
     /// Counts of `train.bin`.
@@ -206,6 +211,7 @@ impl DatasetMeta {
             sensor_height,
             small_below_px: 0.0,
             xl_above_px: 0.0,
+            size_distances_m: None,
             recordings: Vec::new(),
             train: SplitCounts::default(),
             test: SplitCounts::default(),
