@@ -150,29 +150,11 @@ impl BuildOptions {
                 Bounds::closed(-max, max),
             )?;
         }
-        if let Some([small, xl]) = self.size_thresholds_px {
-            let pixels = Bounds::closed(1.0, 4096.0);
-            ParamError::check("size_thresholds_px[0]", small, pixels)?;
-            ParamError::check("size_thresholds_px[1]", xl, pixels)?;
-            ParamError::check_order(
-                "size_thresholds_px[1]",
-                xl,
-                Relation::Above,
-                "size_thresholds_px[0]",
-                small,
-            )?;
+        if let Some(pair) = self.size_thresholds_px {
+            check_rising("size_thresholds_px", pair, Bounds::closed(1.0, 4096.0))?;
         }
         if let Some([xl, small]) = self.size_distances_m {
-            let metres = Bounds::closed(0.05, 100.0);
-            ParamError::check("size_distances_m[0]", xl, metres)?;
-            ParamError::check("size_distances_m[1]", small, metres)?;
-            ParamError::check_order(
-                "size_distances_m[1]",
-                small,
-                Relation::Above,
-                "size_distances_m[0]",
-                xl,
-            )?;
+            check_rising("size_distances_m", [xl, small], Bounds::closed(0.05, 100.0))?;
             if self.size_thresholds_px.is_some() {
                 return Err(ParamError::Unusable {
                     parameter: "size_distances_m".into(),
@@ -202,6 +184,14 @@ impl BuildOptions {
         }
         .map(Sizes::Widths)
     }
+}
+
+/// Checks both values of the option `name` against `bounds`, the second above the first.
+fn check_rising(name: &str, [first, second]: [f64; 2], bounds: Bounds) -> Result<(), ParamError> {
+    let (first_name, second_name) = (format!("{name}[0]"), format!("{name}[1]"));
+    ParamError::check(&first_name, first, bounds)?;
+    ParamError::check(&second_name, second, bounds)?;
+    ParamError::check_order(&second_name, second, Relation::Above, &first_name, first)
 }
 
 /// Where a build is: sent after every packet read, and once at the end of each recording.

@@ -488,27 +488,16 @@ fn options_out_of_range_are_refused_naming_the_parameter() {
         "exposure_shifts[1]"
     );
     bad.exposure_shifts = vec![];
-    bad.size_thresholds_px = Some([110.0, 40.0]);
-    assert_eq!(
-        bad.validate().unwrap_err().parameter(),
-        "size_thresholds_px[1]"
-    );
-    bad.size_thresholds_px = Some([0.0, 40.0]);
-    assert_eq!(
-        bad.validate().unwrap_err().parameter(),
-        "size_thresholds_px[0]"
-    );
-    bad.size_thresholds_px = None;
-    bad.size_distances_m = Some([2.4, 0.9]);
-    assert_eq!(
-        bad.validate().unwrap_err().parameter(),
-        "size_distances_m[1]"
-    );
-    bad.size_distances_m = Some([0.0, 0.9]);
-    assert_eq!(
-        bad.validate().unwrap_err().parameter(),
-        "size_distances_m[0]"
-    );
+    for (widths, distances, parameter) in [
+        (Some([110.0, 40.0]), None, "size_thresholds_px[1]"),
+        (Some([0.0, 40.0]), None, "size_thresholds_px[0]"),
+        (None, Some([2.4, 0.9]), "size_distances_m[1]"),
+        (None, Some([0.0, 0.9]), "size_distances_m[0]"),
+    ] {
+        bad.size_thresholds_px = widths;
+        bad.size_distances_m = distances;
+        assert_eq!(bad.validate().unwrap_err().parameter(), parameter);
+    }
     // Distances or widths, not both.
     bad.size_distances_m = Some([0.9, 2.4]);
     bad.size_thresholds_px = Some([55.0, 152.0]);
