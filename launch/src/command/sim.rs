@@ -21,14 +21,14 @@ use crate::progress::ProgressBar;
 /// `predator sim ...`.
 #[derive(Debug, clap::Subcommand)]
 pub enum SimCommand {
-    /// Record simulated chases as PRED18's data ships: an AEDAT 2.0 recording (DVS events and
-    /// APS frames) with a TargetLabeler file beside it, so training and evaluation read
-    /// simulated and real recordings through one path, and the prey's true distance at each
-    /// label (`<stem>-distances.txt`, for `dataset build`'s `size_distances_m`). The predator drives itself (it wanders,
-    /// and turns towards the prey when it sees it ahead), so the views are those of a chase;
-    /// with `--drive chase` the controller of a launch config drives it on the oracle's
-    /// perception (or, with `--perception cnn`, on the config's own CNN), as `sim chase` runs
-    /// it, so the views are those of the closed loop.
+    /// Record simulated chases as PRED18's data ships: an AEDAT 2.0 recording (DVS events and APS
+    /// frames) with a TargetLabeler file beside it, so training and evaluation read simulated and
+    /// real recordings through one path, and the prey's true distance at each label
+    /// (`<stem>-distances.txt`, for `dataset build`'s `size_distances_m`). The predator drives
+    /// itself (it wanders, and turns towards the prey when it sees it ahead), so the views are
+    /// those of a chase; with `--drive chase` the controller of a launch config drives it on the
+    /// oracle's perception (or, with `--perception cnn`, on the config's own CNN), as `sim chase`
+    /// runs it, so the views are those of the closed loop.
     Record(RecordArgs),
     /// Write what the camera rendered and what it made of it, for an independent check of the
     /// event model: intensity.npy (float32, T x 180 x 240, linear, row 0 at the bottom),

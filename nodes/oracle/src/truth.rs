@@ -36,6 +36,19 @@ impl SizeThresholds {
     }
 }
 
+/// The side class (0 L, 1 C, 2 R) of a target centred at column `x` on a sensor `sensor_width`
+/// wide: the third of the width that holds it.
+pub fn side_of(x: f64, sensor_width: u16) -> usize {
+    let third = f64::from(sensor_width) / 3.0;
+    if x < third {
+        0
+    } else if x < 2.0 * third {
+        1
+    } else {
+        2
+    }
+}
+
 /// The size class (0 S, 1 M, 2 XL) of a prey `distance_m` from the camera: XL within
 /// `xl_within_m`, S beyond `small_beyond_m`, else M.
 pub fn size_of_distance(distance_m: f64, xl_within_m: f64, small_beyond_m: f64) -> usize {
@@ -54,14 +67,7 @@ pub fn class_of(target: Option<(f64, f64)>, sensor_width: u16, sizes: SizeThresh
     let Some((x, width)) = target else {
         return CNN_OUTPUT_NONE;
     };
-    let third = f64::from(sensor_width) / 3.0;
-    let side = if x < third {
-        0
-    } else if x < 2.0 * third {
-        1
-    } else {
-        2
-    };
+    let side = side_of(x, sensor_width);
     let size = if width < sizes.small_below {
         0
     } else if width > sizes.xl_above {

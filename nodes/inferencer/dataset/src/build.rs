@@ -30,8 +30,8 @@ use predator_accumulator::{
     exposure_shift, mirror_horizontal, mirror_label, Accumulator, AccumulatorParams, ApsError,
     SetupError,
 };
-use predator_messages::CnnInput;
-use predator_oracle::truth::{class_of, size_of_distance, SizeThresholds};
+use predator_messages::{CnnInput, CNN_OUTPUT_NONE};
+use predator_oracle::truth::{class_of, side_of, size_of_distance, SizeThresholds};
 use predator_runtime::{Bounds, ParamError, Relation};
 use predator_sensor::distances::{self, parse_distances, DistanceError, Distances};
 use predator_sensor::labels::{beside, parse_labels, LabelError, Labels};
@@ -94,25 +94,22 @@ pub enum Sizes {
 }
 
 impl Sizes {
-    /// The class of a prey at `x` with box width `width` (from [`class_of`]), resized by the
-    /// distance `distance_m` when these sizes are distances.
+    /// The class of a target centred at column `x` with box width `width` (`None`: no
+    /// target) whose prey is `distance_m` from the camera (used only by distance).
     fn class(&self, target: Option<(f64, f64)>, distance_m: f64, sensor_width: u16) -> usize {
-        match *self {
-            Self::Widths(t) => class_of(target, sensor_width, t),
-            Self::Distances {
-                xl_within_m,
-                small_beyond_m,
-            } => {
-                let zero = SizeThresholds {
-                    small_below: 0.0,
-                    xl_above: 0.0,
-                };
-                let class = class_of(target, sensor_width, zero);
-                if target.is_none() {
-                    return class;
-                }
-                class / 3 * 3 + size_of_distance(distance_m, xl_within_m, small_beyond_m)
+        match (*self, target) {
+            (
+                Self::Distances {
+                    xl_within_m,
+                    small_beyond_m,
+                },
+                Some((x, _)),
+            ) => {
+                3 * side_of(x, sensor_width)
+                    + size_of_distance(distance_m, xl_within_m, small_beyond_m)
             }
+            (Self::Widths(t), _) => class_of(target, sensor_width, t),
+            (Self::Distances { .. }, None) => CNN_OUTPUT_NONE,
         }
     }
 }
@@ -408,8 +405,8 @@ pub struct Scan {
 
 /// Runs the accumulator over one recording and hands every labelled input to `sink` as an
 /// original [`Sample`] of recording index `index` (class from `sizes`; width thresholds of 0
-/// when `None`; by distance, the recording's distances file is read first). `progress` gets the bytes read after each packet (`done` stays false: the caller
-/// reports the end).
+/// when `None`; by distance, the recording's distances file is read first). `progress` gets
+/// the bytes read after each packet (`done` stays false: the caller reports the end).
 pub fn scan_recording(
     recording: &LabelledRecording,
     index: u32,
