@@ -8,7 +8,7 @@ use anyhow::{bail, Context};
 use predator_camera::CameraParams;
 use predator_messages::{ApsFrame, DvsEvent, WorldState};
 use predator_sensor::aedat2::Aedat2Writer;
-use predator_sensor::distances::write_distances;
+use predator_sensor::distances::{path_beside, write_distances};
 use predator_sensor::labels::{write_labels, Label, Target};
 use predator_sensor::{SimCamera, SimParams};
 use predator_world::{AutopilotParams, PredatorAutopilot, World, WorldParams};
@@ -439,7 +439,7 @@ fn record_to(args: &RecordArgs) -> anyhow::Result<RecordSummary> {
     let file = std::fs::File::create(&label_path)
         .with_context(|| format!("cannot create {}", label_path.display()))?;
     write_labels(file, &labels)?;
-    let distances_path = args.sim.out.join(format!("{stem}-distances.txt"));
+    let distances_path = path_beside(&path);
     let file = std::fs::File::create(&distances_path)
         .with_context(|| format!("cannot create {}", distances_path.display()))?;
     write_distances(file, &distances)?;
