@@ -32,7 +32,7 @@ unsafe fn forward<S: Simd>(plan: &mut Plan, input: &[f32], out: &mut [f32]) {
         // SAFETY: the plan sized `head[n]` and `layer.tmp` for this layer (the kernels
         // assert it), and the caller guarantees the instruction set.
         unsafe {
-            if layer.wino.is_some() {
+            if matches!(layer.kernel, plan::Kernel::Winograd(_)) {
                 winograd::conv_layer::<S>(layer, &head[n]);
             } else {
                 spatial::conv_layer::<S>(layer, &head[n]);
@@ -51,6 +51,7 @@ unsafe fn forward<S: Simd>(plan: &mut Plan, input: &[f32], out: &mut [f32]) {
 }
 
 /// Writes a conv layer's pooled outputs to the next layer's input.
+#[inline(always)]
 fn scatter(layer: &ConvPlan, next: &mut [f32]) {
     for co in 0..layer.cout {
         let src = &layer.tmp[co * layer.src_ch_stride..];

@@ -1,16 +1,24 @@
 //! The weights and buffers laid out for the kernels, once, when an [`Inferencer`] is made.
 //!
-//! A conv block's input is stored as four zero-padded "parity planes" per channel: plane
-//! `(rp, cp)` holds the padded pixels of even or odd row and column, `padded[2a + rp][2b + cp]`
-//! at `a * stride + b`. The conv output at `(2i + dy, 2j + dx)` under tap `(ky, kx)` then reads
-//! plane `((dy + ky) & 1, (dx + kx) & 1)` at a constant offset from the pooled position
-//! `q = i * stride + j`, so one vector over consecutive `q` computes the four outputs of
-//! `LANES` pool windows with plain loads, and the 2x2 pool is a lane-wise maximum of four
-//! accumulators: conv, pool and ReLU are fused, no shuffles. Columns `j >= pooled side` of each
-//! row are computed and dropped (the Winograd kernel's layout keeps column-shifted copies of
-//! each plane instead and wastes no column, see [`Layout`]). Odd conv sides follow Caffe's ceil
-//! rounding: the last window holds one row or column, and the missing outputs are masked out of
-//! the maximum.
+//! A conv block's input is stored as zero-padded "phase planes" per channel: with phase `p`,
+//! plane `(rp, cp)` holds the padded pixels whose row is `rp` and column `cp` modulo `p`,
+//! `padded[p a + rp][p b + cp]` at `a * stride + b`. A vector over consecutive positions `q`
+//! then reads, for any fixed offset into the window, `LANES` windows `p` pixels apart with one
+//! plain load: no gathers, no shuffles.
+//!
+//! - The spatial kernel uses parity planes (`p = 2`): its windows are pool windows, `q = i *
+//!   stride + j` for pooled `(i, j)`; the conv output at `(2i + dy, 2j + dx)` under tap
+//!   `(ky, kx)` reads plane `((dy + ky) & 1, (dx + kx) & 1)` at a constant offset from `q`, so
+//!   the four outputs of a window are four accumulators and the 2x2 pool is their lane-wise
+//!   maximum: conv, pool and ReLU fused. The row stride is `pooled side + k / 2`, so a window's
+//!   column offset stays inside the row; the last `k / 2` columns of each row are computed and
+//!   dropped.
+//! - The Winograd kernel uses planes modulo 4 (`p = 4`): its windows are 4x4 output tiles (2x2
+//!   pool windows), `q = I * stride + J` for tile `(I, J)`, and its `(k + 3)²` inputs lie at most
+//!   one row and one column of a plane past `q`, so the row stride is `tiles + 1`.
+//!
+//! Odd conv sides follow Caffe's ceil rounding: the last window holds one row or column, and
+//! the missing outputs are masked out of the maximum.
 //!
 //! [`Inferencer`]: crate::Inferencer
 
@@ -25,70 +33,73 @@ pub(crate) fn round_up(n: usize, to: usize) -> usize {
     n.div_ceil(to) * to
 }
 
-/// The parity-plane layout of a conv block's input.
-///
-/// Each parity plane is kept in `copies` copies, copy `m` shifted left by `m` columns. The
-/// spatial kernel uses one copy with a row stride of `pooled side + k / 2`, so a window's
-/// column offset `c / 2` stays inside the row (the last `k / 2` columns of every row are
-/// computed and dropped). The Winograd kernel, whose reads are few, uses `k / 2 + 1` copies
-/// and a row stride of exactly the pooled side: column offset `c / 2` is copy `c / 2`, and no
-/// column is wasted.
+/// The phase-plane layout of a conv block's input.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Layout {
     /// Zero padding.
     pub padding: usize,
-    /// Row stride of a plane copy.
+    /// Phase: 2 for the spatial kernel, 4 for the Winograd kernel.
+    pub phase: usize,
+    /// Row stride of a plane.
     pub stride: usize,
-    /// Column-shifted copies of each plane.
-    pub copies: usize,
-    /// Floats per plane copy.
+    /// Rows of a plane.
+    pub rows: usize,
+    /// Positions computed per output channel (a multiple of the lanes).
+    pub qmax: usize,
+    /// Floats per plane.
     pub plane: usize,
 }
 
 impl Layout {
     /// The layout of the input of `s` for vectors of `lanes`.
     fn of(s: &ConvShape, lanes: usize) -> Self {
-        let half = s.kernel / 2;
-        let (stride, copies) = if use_winograd(s) {
-            (s.pooled_side, half + 1)
+        let (phase, stride, rows, reach) = if use_winograd(s) {
+            let tiles = winograd_tiles(s);
+            (4, tiles + 1, tiles + 1, tiles + 2)
         } else {
-            (s.pooled_side + half, 1)
+            let half = s.kernel / 2;
+            let stride = s.pooled_side + half;
+            (2, stride, s.pooled_side + half, half * (stride + 1))
         };
-        let qmax = round_up(s.pooled_side * stride, lanes);
-        let rows = s.pooled_side + half;
-        let plane = round_up((rows * stride).max(qmax + half * (stride + 1)), ALIGN);
+        let positions = if phase == 4 {
+            winograd_tiles(s)
+        } else {
+            s.pooled_side
+        };
+        let qmax = round_up(positions * stride, lanes);
+        // Reads reach `reach` floats past the last position (a window's offsets into the plane).
+        let plane = round_up((rows * stride).max(qmax + reach), ALIGN);
         Self {
             padding: s.padding,
+            phase,
             stride,
-            copies,
+            rows,
+            qmax,
             plane,
         }
     }
 
     /// Floats per channel.
     pub fn ci_stride(&self) -> usize {
-        4 * self.copies * self.plane
+        self.phase * self.phase * self.plane
     }
 
-    /// Offset in a channel of padded row `r` of plane copy 0 (`r` even or odd plane pair).
+    /// Offset in a channel of padded row `r`: its plane row and row in the plane.
     pub fn row_off(&self, r: usize) -> usize {
-        (r & 1) * 2 * self.copies * self.plane + (r >> 1) * self.stride
+        (r % self.phase) * self.phase * self.plane + (r / self.phase) * self.stride
     }
 
-    /// Offset of padded column `c` in the plane pair of a row: its parity plane, copy
-    /// `min(c / 2, copies - 1)` and the rest of `c / 2` as columns.
+    /// Offset of padded column `c` in a plane row: its plane column and column in the plane.
     pub fn col_off(&self, c: usize) -> usize {
-        let m = (c >> 1).min(self.copies - 1);
-        ((c & 1) * self.copies + m) * self.plane + (c >> 1) - m
+        (c % self.phase) * self.plane + c / self.phase
     }
 
-    /// Every index in a channel that holds input pixel `(y, x)` (unpadded coordinates).
-    pub fn targets(&self, y: usize, x: usize) -> impl Iterator<Item = usize> + '_ {
+    /// The index in a channel that holds input pixel `(y, x)` (unpadded coordinates), if a
+    /// kernel reads it.
+    pub fn target(&self, y: usize, x: usize) -> Option<usize> {
         let (r, c) = (y + self.padding, x + self.padding);
-        let b = c >> 1;
-        (0..self.copies.min(b + 1))
-            .filter(move |&m| b - m < self.stride)
-            .map(move |m| self.row_off(r) + ((c & 1) * self.copies + m) * self.plane + b - m)
+        (c / self.phase < self.stride && r / self.phase < self.rows)
+            .then(|| self.row_off(r) + self.col_off(c))
     }
 }
 
@@ -122,6 +133,36 @@ pub(crate) struct Spatial {
     pub masks: Vec<f32>,
 }
 
+/// The Winograd kernel's layout of one conv block (see `winograd.rs`).
+#[derive(Debug, Clone)]
+pub(crate) struct Winograd {
+    /// Tile side, `k + 3`.
+    pub n: usize,
+    /// Tile positions computed per output channel (a multiple of the lanes).
+    pub qmax: usize,
+    /// Offset in a channel of tile input `(u, v)` from the tile's position, `[u][v]`.
+    pub off: Vec<u32>,
+    /// Transformed kernels `G g Gᵀ`, `[xi][ci][co]`.
+    pub u: Vec<f32>,
+    /// `16 x qmax` additive masks of the tile's outputs `(r, s)`: `-inf` where `(4I + r, 4J +
+    /// s)` lies past an odd conv side inside a kept pool window, else 0; empty when the conv
+    /// side is even (every output of a kept window exists).
+    pub masks: Vec<f32>,
+    /// Transformed inputs of up to two position vectors, `[xi][ci][2][lanes]`.
+    pub vbuf: Vec<f32>,
+    /// Element-wise products, `[co][xi][2][lanes]`.
+    pub mbuf: Vec<f32>,
+}
+
+/// How one conv block runs.
+#[derive(Debug, Clone)]
+pub(crate) enum Kernel {
+    /// Direct convolution on parity planes.
+    Spatial(Spatial),
+    /// Winograd F(4x4, kxk) on planes modulo 4.
+    Winograd(Winograd),
+}
+
 /// A conv block laid out for the kernels.
 #[derive(Debug, Clone)]
 pub(crate) struct ConvPlan {
@@ -133,10 +174,8 @@ pub(crate) struct ConvPlan {
     pub k: usize,
     /// Floats per input channel.
     pub ci_stride: usize,
-    /// The spatial kernel's layout (also the input geometry of the Winograd kernel).
-    pub sp: Spatial,
-    /// The Winograd kernel's transforms, when this block runs it.
-    pub wino: Option<Winograd>,
+    /// The kernel and its layout.
+    pub kernel: Kernel,
     /// One bias per output channel.
     pub bias: Vec<f32>,
     /// Pooled outputs before scattering.
@@ -151,29 +190,21 @@ pub(crate) struct ConvPlan {
     pub dst_ch_stride: usize,
 }
 
-/// The Winograd kernel's layout of one conv block (see `winograd.rs`).
-#[derive(Debug, Clone)]
-pub(crate) struct Winograd {
-    /// Tile side, `k + 1`.
-    pub n: usize,
-    /// Transformed kernels `G g Gᵀ`, `[xi][ci][co]`.
-    pub u: Vec<f32>,
-    /// Transformed inputs of up to two position vectors, `[ci][xi][2][lanes]`.
-    pub vbuf: Vec<f32>,
-    /// Element-wise products of one block, `[c][xi][2][lanes]`.
-    pub mbuf: Vec<f32>,
-}
-
-/// Whether a conv block runs the Winograd kernel: kernel 3 or 5 (tiles of at most 6x6, where
+/// Whether a conv block runs the Winograd kernel: kernel 3 or 5 (tiles of at most 8x8, where
 /// f32 keeps the error near 1e-6) and enough input channels to share the transforms.
 pub(crate) fn use_winograd(s: &ConvShape) -> bool {
     (s.kernel == 3 || s.kernel == 5) && s.in_channels >= 4
 }
 
-/// The Winograd layout of block `s` with weights `weight`.
-fn winograd(s: &ConvShape, weight: &[f32], lanes: usize) -> Winograd {
+/// Winograd tiles per side of block `s`: each 4x4 tile is 2x2 pool windows.
+fn winograd_tiles(s: &ConvShape) -> usize {
+    s.pooled_side.div_ceil(2)
+}
+
+/// The Winograd layout of block `s` with weights `weight`, input layout `l`.
+fn winograd(s: &ConvShape, weight: &[f32], l: &Layout, lanes: usize) -> Winograd {
     let (k, cin, cout) = (s.kernel, s.in_channels, s.out_channels);
-    let n = k + 1;
+    let n = k + 3;
     let (_, g, _) = super::winograd::matrices(k);
     let mut u = vec![0.0; n * n * cin * cout];
     for co in 0..cout {
@@ -193,11 +224,33 @@ fn winograd(s: &ConvShape, weight: &[f32], lanes: usize) -> Winograd {
             }
         }
     }
+    let off = (0..n * n)
+        .map(|t| (l.row_off(t / n) + l.col_off(t % n)) as u32)
+        .collect();
+    let qmax = l.qmax;
+    let mut masks = Vec::new();
+    if s.conv_side % 2 == 1 {
+        masks = vec![0.0; 16 * qmax];
+        let tiles = winograd_tiles(s);
+        for ti in 0..tiles {
+            for tj in 0..tiles {
+                for out in 0..16 {
+                    let (y, x) = (4 * ti + out / 4, 4 * tj + out % 4);
+                    if y >= s.conv_side || x >= s.conv_side {
+                        masks[out * qmax + ti * l.stride + tj] = f32::NEG_INFINITY;
+                    }
+                }
+            }
+        }
+    }
     Winograd {
         n,
+        qmax,
+        off,
         u,
+        masks,
         vbuf: vec![0.0; 2 * cin * n * n * lanes],
-        mbuf: vec![0.0; 2 * 8 * n * n * lanes],
+        mbuf: vec![0.0; 2 * cout * n * n * lanes],
     }
 }
 
@@ -261,7 +314,7 @@ impl Plan {
         let side = arch.input_side;
         let (mut input_src, mut input_dst) = (Vec::new(), Vec::new());
         for k in 0..side * side {
-            for d in layouts[0].targets(k / side, k % side) {
+            if let Some(d) = layouts[0].target(k / side, k % side) {
                 input_src.push(k as u32);
                 input_dst.push(d as u32);
             }
@@ -304,14 +357,32 @@ fn conv_plan(
 ) -> ConvPlan {
     let layer = &model.conv()[n];
     let hq = s.pooled_side;
-    let sp = spatial(s, &layer.weight, layout, g);
-    let (tmp, src_ch_stride) = (vec![0.0; s.out_channels * sp.qmax], sp.qmax);
+    let (kernel, src_ch_stride) = if use_winograd(s) {
+        let w = winograd(s, &layer.weight, layout, g.lanes);
+        let stride = w.qmax;
+        (Kernel::Winograd(w), 4 * stride)
+    } else {
+        let sp = spatial(s, &layer.weight, layout, g);
+        let stride = sp.qmax;
+        (Kernel::Spatial(sp), stride)
+    };
+    // Where pooled `(i, j)` lies in `tmp`: the spatial kernel stores `[co][q]` with
+    // `q = i * stride + j`; the Winograd kernel `[co][window of the tile][tile q]`.
+    let src = |i: usize, j: usize| -> u32 {
+        let at = match kernel {
+            Kernel::Spatial(_) => i * layout.stride + j,
+            Kernel::Winograd(_) => {
+                ((i % 2) * 2 + j % 2) * layout.qmax + (i / 2) * layout.stride + j / 2
+            }
+        };
+        at as u32
+    };
     let (mut scatter_src, mut scatter_dst) = (Vec::new(), Vec::new());
     let dst_ch_stride = match next {
         Some(l) => {
             for p in 0..hq * hq {
-                for d in l.targets(p / hq, p % hq) {
-                    scatter_src.push(((p / hq) * layout.stride + p % hq) as u32);
+                if let Some(d) = l.target(p / hq, p % hq) {
+                    scatter_src.push(src(p / hq, p % hq));
                     scatter_dst.push(d as u32);
                 }
             }
@@ -319,7 +390,7 @@ fn conv_plan(
         }
         None => {
             for p in 0..hq * hq {
-                scatter_src.push(((p / hq) * layout.stride + p % hq) as u32);
+                scatter_src.push(src(p / hq, p % hq));
                 scatter_dst.push(p as u32);
             }
             hq * hq
@@ -330,10 +401,9 @@ fn conv_plan(
         cout: s.out_channels,
         k: s.kernel,
         ci_stride: layout.ci_stride(),
-        wino: use_winograd(s).then(|| winograd(s, &layer.weight, g.lanes)),
-        sp,
+        kernel,
         bias: layer.bias.clone(),
-        tmp,
+        tmp: vec![0.0; s.out_channels * src_ch_stride],
         scatter_src,
         src_ch_stride,
         scatter_dst,
@@ -341,11 +411,11 @@ fn conv_plan(
     }
 }
 
-/// The spatial kernel's layout (its offsets and masks also serve the Winograd kernel).
+/// The spatial kernel's layout.
 fn spatial(s: &ConvShape, weight: &[f32], l: &Layout, g: Geometry) -> Spatial {
     let k = s.kernel;
     let stride = l.stride;
-    let qmax = round_up(s.pooled_side * stride, g.lanes);
+    let qmax = l.qmax;
     let row_off = (0..=k).map(|r| l.row_off(r) as u32).collect();
     let col_off = (0..=k).map(|c| l.col_off(c) as u32).collect();
     let mut blocks = Vec::new();
@@ -426,20 +496,24 @@ mod tests {
     }
 
     #[test]
-    fn every_input_pixel_lands_where_the_kernels_read_it() {
+    fn every_input_pixel_a_kernel_reads_lands_where_it_reads_it() {
         for arch in [Arch::pred18(36), Arch::pred18(54)] {
             for s in arch.conv_shapes() {
                 let l = Layout::of(&s, 8);
+                let k = s.kernel;
                 for (y, x) in [(0, 0), (s.in_side - 1, s.in_side - 1), (3, s.in_side / 2)] {
                     let (r, c) = (y + s.padding, x + s.padding);
-                    // Read by the window column offset `c / 2` of copy `min(c / 2, copies - 1)`.
-                    let read = l.row_off(r) + l.col_off(c);
-                    let stored: Vec<usize> = l.targets(y, x).collect();
-                    assert!(
-                        stored.contains(&read),
-                        "{s:?} ({y}, {x}): {read} not in {stored:?}"
+                    // The window at position `q` reads padded `(phase * a + u, phase * b + v)`
+                    // at `q + row_off(u) + col_off(v)`; find the window whose read is `(r, c)`.
+                    let (win, span) = if l.phase == 4 { (4, k + 3) } else { (2, k + 1) };
+                    let (a, b) = (
+                        r.saturating_sub(span - 1).div_ceil(win),
+                        c.saturating_sub(span - 1).div_ceil(win),
                     );
-                    assert!(stored.iter().all(|&i| i < l.ci_stride()));
+                    let (u, v) = (r - win * a, c - win * b);
+                    let read = a * l.stride + b + l.row_off(u) + l.col_off(v);
+                    assert_eq!(l.target(y, x), Some(read), "{s:?} ({y}, {x})");
+                    assert!(read < l.ci_stride());
                 }
             }
         }

@@ -1,6 +1,6 @@
 //! The spatial conv kernel: vectors over pooled positions (see `plan.rs`).
 
-use super::plan::{ConvPlan, Spatial};
+use super::plan::{ConvPlan, Kernel, Spatial};
 use super::simd::Simd;
 
 /// One conv block: convolution, pool and ReLU into `layer.tmp`.
@@ -10,14 +10,17 @@ use super::simd::Simd;
 #[inline(always)]
 pub(super) unsafe fn conv_layer<S: Simd>(layer: &mut ConvPlan, input: &[f32]) {
     let ConvPlan {
-        sp,
+        kernel: Kernel::Spatial(sp),
         bias,
         tmp,
         k,
         cin,
         ci_stride,
         ..
-    } = layer;
+    } = layer
+    else {
+        return;
+    };
     let Spatial {
         blocks,
         weights,

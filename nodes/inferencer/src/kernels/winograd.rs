@@ -1,28 +1,33 @@
-//! Winograd's minimal filtering F(2x2, kxk) for conv blocks with many input channels: the 2x2
-//! output tile is exactly one pool window, so pooling stays fused.
+//! Winograd's minimal filtering F(4x4, kxk) for conv blocks with many input channels: the 4x4
+//! output tile is exactly 2x2 pool windows, so pooling stays fused.
 //!
-//! With `n = k + 1` interpolation points (`0, 1, -1, 2, -2, ...` and infinity), a tile of
-//! `n x n` padded inputs `d` and a kernel `g` give the four outputs
+//! With `n = k + 3` interpolation points (`0, 1, -1, 2, -2, 1/2, -1/2` as many as needed, then
+//! infinity), a tile of `n x n` padded inputs `d` and a kernel `g` give the sixteen outputs
 //! `Y = Aᵀ [(G g Gᵀ) ⊙ (Bᵀ d B)] A` (Toom-Cook: `G` evaluates at the points, `Aᵀ` is the
 //! transposed evaluation of the output, `Bᵀ` the transposed inverse of the `n`-point
-//! evaluation). Per tile and pair of channels that is `n²` multiply-adds instead of `4 k²`
-//! (36 instead of 100 for k = 5); the transforms are shared across the channels. The input uses
-//! the spatial kernel's parity-plane layout, one vector over pooled positions `q`, so the tile
-//! at `q` reads its `n²` inputs with plain loads.
+//! evaluation). Per tile and pair of channels that is `n²` multiply-adds instead of `16 k²`
+//! (64 instead of 400 for k = 5, 2.3 times fewer than F(2x2, 5x5)'s 36 per 4 outputs); the
+//! transforms are shared across the channels. The input uses planes modulo 4 (`plan.rs`), one
+//! vector over tile positions `q`, so the tile at `q` reads its `n²` inputs with plain loads.
+//! In f32 the error stays near 1e-6 of the output's scale for 8x8 tiles (measured against f64
+//! direct sums; the agreement tests hold every path to 1e-5 on the probabilities).
 
-use super::plan::{ConvPlan, Winograd};
+use super::plan::{ConvPlan, Kernel, Winograd};
 use super::simd::Simd;
 
+/// Output tile side.
+pub(crate) const M: usize = 4;
+
 /// Largest tile side supported (`k = 5`).
-pub(crate) const MAX_N: usize = 6;
+pub(crate) const MAX_N: usize = 8;
 
 /// The interpolation points, in order, before infinity.
-const POINTS: [f64; MAX_N - 1] = [0.0, 1.0, -1.0, 2.0, -2.0];
+const POINTS: [f64; MAX_N - 1] = [0.0, 1.0, -1.0, 2.0, -2.0, 0.5, -0.5];
 
-/// The transforms for kernel side `k` (`n = k + 1 <= 6`): `(Bᵀ n x n, G n x k, Aᵀ 2 x n)`,
+/// The transforms for kernel side `k` (`n = k + 3 <= 8`): `(Bᵀ n x n, G n x k, Aᵀ 4 x n)`,
 /// row-major, in f64.
 pub(crate) fn matrices(k: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let n = k + 1;
+    let n = k + M - 1;
     // Evaluation of a polynomial of `len` coefficients at point `xi` (infinity: the leading one).
     let eval = |xi: usize, len: usize| -> Vec<f64> {
         (0..len)
@@ -36,9 +41,9 @@ pub(crate) fn matrices(k: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
             .collect()
     };
     let g: Vec<f64> = (0..n).flat_map(|xi| eval(xi, k)).collect();
-    let e2: Vec<Vec<f64>> = (0..n).map(|xi| eval(xi, 2)).collect();
-    let at: Vec<f64> = (0..2)
-        .flat_map(|row| e2.iter().map(move |e| e[row]))
+    let em: Vec<Vec<f64>> = (0..n).map(|xi| eval(xi, M)).collect();
+    let at: Vec<f64> = (0..M)
+        .flat_map(|row| em.iter().map(move |e| e[row]))
         .collect();
     let en: Vec<f64> = (0..n).flat_map(|xi| eval(xi, n)).collect();
     let inv = invert(&en, n);
@@ -77,44 +82,124 @@ fn invert(m: &[f64], n: usize) -> Vec<f64> {
     inv
 }
 
-/// `Bᵀ` for k = 3 (points 0, 1, -1, infinity), as [`matrices`] computes it.
-const BT4: [[f32; 4]; 4] = [
-    [1.0, 0.0, -1.0, 0.0],
-    [0.0, 0.5, 0.5, 0.0],
-    [0.0, -0.5, 0.5, 0.0],
-    [0.0, -1.0, 0.0, 1.0],
-];
-
-/// `Aᵀ` for k = 3.
-const AT4: [[f32; 4]; 2] = [[1.0, 1.0, 1.0, 0.0], [0.0, 1.0, -1.0, 1.0]];
-
-/// `Bᵀ` for k = 5 (points 0, 1, -1, 2, -2, infinity), as [`matrices`] computes it.
-const BT6: [[f32; 6]; 6] = [
-    [1.0, 0.0, -1.25, 0.0, 0.25, 0.0],
-    [0.0, 2.0 / 3.0, 2.0 / 3.0, -1.0 / 6.0, -1.0 / 6.0, 0.0],
-    [0.0, -2.0 / 3.0, 2.0 / 3.0, 1.0 / 6.0, -1.0 / 6.0, 0.0],
-    [0.0, -1.0 / 12.0, -1.0 / 24.0, 1.0 / 12.0, 1.0 / 24.0, 0.0],
-    [0.0, 1.0 / 12.0, -1.0 / 24.0, -1.0 / 12.0, 1.0 / 24.0, 0.0],
-    [0.0, 4.0, 0.0, -5.0, 0.0, 1.0],
-];
-
-/// `Aᵀ` for k = 5.
-const AT6: [[f32; 6]; 2] = [
-    [1.0, 1.0, 1.0, 1.0, 1.0, 0.0],
-    [0.0, 1.0, -1.0, 2.0, -2.0, 1.0],
-];
-
-/// `c * x + acc`, with the constant `c` folded: nothing for 0, an add for 1.
+/// `x Bᵀ`: the input transform of `N` values (one column or row of a tile), with the
+/// constants of `BT6` / `BT8` folded and their symmetric rows paired: rows `2j - 1` and `2j`
+/// are `e + o` and `e - o` of the even and odd inputs' sums (the points `±p`).
 #[inline(always)]
-unsafe fn madd<S: Simd>(c: f32, x: S::V, acc: S::V) -> S::V {
+unsafe fn input_transform<S: Simd, const N: usize>(x: &[S::V; N]) -> [S::V; N] {
     // SAFETY: the caller has `S`'s instruction set.
     unsafe {
-        if c == 0.0 {
-            acc
-        } else if c == 1.0 {
-            S::add(acc, x)
+        let mut y = [S::zero(); N];
+        if N == 8 {
+            y[0] = S::fma(S::splat(21.0 / 4.0), S::sub(x[4], x[2]), S::sub(x[0], x[6]));
+            y[7] = S::fma(S::splat(21.0 / 4.0), S::sub(x[3], x[5]), S::sub(x[7], x[1]));
+            let e = S::fma(
+                S::splat(17.0 / 18.0),
+                x[4],
+                S::mul(S::splat(-2.0 / 9.0), S::add(x[2], x[6])),
+            );
+            let o = S::fma(
+                S::splat(17.0 / 18.0),
+                x[3],
+                S::mul(S::splat(-2.0 / 9.0), S::add(x[1], x[5])),
+            );
+            (y[1], y[2]) = (S::add(e, o), S::sub(e, o));
+            let e = S::fma(
+                S::splat(1.0 / 90.0),
+                x[6],
+                S::fma(
+                    S::splat(-1.0 / 72.0),
+                    x[4],
+                    S::mul(S::splat(1.0 / 360.0), x[2]),
+                ),
+            );
+            let o = S::fma(
+                S::splat(1.0 / 45.0),
+                x[5],
+                S::fma(
+                    S::splat(-1.0 / 36.0),
+                    x[3],
+                    S::mul(S::splat(1.0 / 180.0), x[1]),
+                ),
+            );
+            (y[3], y[4]) = (S::add(e, o), S::sub(e, o));
+            let e = S::fma(
+                S::splat(32.0 / 45.0),
+                x[6],
+                S::fma(
+                    S::splat(-32.0 / 9.0),
+                    x[4],
+                    S::mul(S::splat(128.0 / 45.0), x[2]),
+                ),
+            );
+            let o = S::fma(
+                S::splat(16.0 / 45.0),
+                x[5],
+                S::fma(
+                    S::splat(-16.0 / 9.0),
+                    x[3],
+                    S::mul(S::splat(64.0 / 45.0), x[1]),
+                ),
+            );
+            (y[5], y[6]) = (S::add(e, o), S::sub(e, o));
         } else {
-            S::fma(S::splat(c), x, acc)
+            // N == 6.
+            y[0] = S::fma(S::splat(0.25), x[4], S::fma(S::splat(-1.25), x[2], x[0]));
+            y[5] = S::add(
+                S::fma(S::splat(4.0), x[1], S::mul(S::splat(-5.0), x[3])),
+                x[5],
+            );
+            let e = S::fma(
+                S::splat(-1.0 / 6.0),
+                x[4],
+                S::mul(S::splat(2.0 / 3.0), x[2]),
+            );
+            let o = S::fma(
+                S::splat(-1.0 / 6.0),
+                x[3],
+                S::mul(S::splat(2.0 / 3.0), x[1]),
+            );
+            (y[1], y[2]) = (S::add(e, o), S::sub(e, o));
+            let e = S::mul(S::splat(1.0 / 24.0), S::sub(x[4], x[2]));
+            let o = S::mul(S::splat(1.0 / 12.0), S::sub(x[3], x[1]));
+            (y[3], y[4]) = (S::add(e, o), S::sub(e, o));
+        }
+        y
+    }
+}
+
+/// `x Aᵀ`: the output transform of `N` values to 4, with the constants of `AT6` / `AT8`
+/// folded: the columns of the points `±p` enter as their sum (even rows) or difference (odd
+/// rows).
+#[inline(always)]
+unsafe fn output_transform<S: Simd, const N: usize>(x: &[S::V; N]) -> [S::V; M] {
+    // SAFETY: the caller has `S`'s instruction set.
+    unsafe {
+        let (s1, d1, s2, d2) = (
+            S::add(x[1], x[2]),
+            S::sub(x[1], x[2]),
+            S::add(x[3], x[4]),
+            S::sub(x[3], x[4]),
+        );
+        if N == 8 {
+            let (s3, d3) = (S::add(x[5], x[6]), S::sub(x[5], x[6]));
+            [
+                S::add(S::add(x[0], s1), S::add(s2, s3)),
+                S::fma(S::splat(0.5), d3, S::fma(S::splat(2.0), d2, d1)),
+                S::fma(S::splat(0.25), s3, S::fma(S::splat(4.0), s2, s1)),
+                S::add(
+                    S::fma(S::splat(0.125), d3, S::fma(S::splat(8.0), d2, d1)),
+                    x[7],
+                ),
+            ]
+        } else {
+            // N == 6.
+            [
+                S::add(x[0], S::add(s1, s2)),
+                S::fma(S::splat(2.0), d2, d1),
+                S::fma(S::splat(4.0), s2, s1),
+                S::add(S::fma(S::splat(8.0), d2, d1), x[5]),
+            ]
         }
     }
 }
@@ -128,24 +213,18 @@ pub(super) unsafe fn conv_layer<S: Simd>(layer: &mut ConvPlan, input: &[f32]) {
     // SAFETY: as this function's contract.
     unsafe {
         match layer.k {
-            3 => layer_n::<S, 4>(layer, input, &BT4, &AT4),
-            _ => layer_n::<S, 6>(layer, input, &BT6, &AT6),
+            3 => layer_n::<S, 6>(layer, input),
+            _ => layer_n::<S, 8>(layer, input),
         }
     }
 }
 
-/// [`conv_layer`] for tiles of `N x N` with the constant transforms `bt` and `at`: two
-/// position vectors at a time (each broadcast transformed weight serves both), then one.
+/// [`conv_layer`] for tiles of `N x N`: two position vectors at a time (each broadcast
+/// transformed weight serves both), then one.
 #[inline(always)]
-unsafe fn layer_n<S: Simd, const N: usize>(
-    layer: &mut ConvPlan,
-    input: &[f32],
-    bt: &[[f32; N]; N],
-    at: &[[f32; N]; 2],
-) {
+unsafe fn layer_n<S: Simd, const N: usize>(layer: &mut ConvPlan, input: &[f32]) {
     let ConvPlan {
-        sp,
-        wino,
+        kernel: Kernel::Winograd(w),
         bias,
         tmp,
         cin,
@@ -153,202 +232,210 @@ unsafe fn layer_n<S: Simd, const N: usize>(
         ci_stride,
         k,
         ..
-    } = layer;
-    let Some(w) = wino.as_mut() else { return };
-    let (l, cin, cout, qmax, nn) = (S::LANES, *cin, *cout, sp.qmax, N * N);
-    assert!(w.n == N && *k + 1 == N && sp.row_off.len() >= N && sp.col_off.len() >= N);
+    } = layer
+    else {
+        return;
+    };
+    let (l, cin, cout, qmax, nn) = (S::LANES, *cin, *cout, w.qmax, N * N);
+    assert!(w.n == N && *k + M - 1 == N && w.off.len() == nn);
     assert!(input.len() >= cin * *ci_stride && qmax.is_multiple_of(l));
-    assert!(w.vbuf.len() >= 2 * cin * nn * l && w.mbuf.len() >= 2 * 8 * nn * l);
-    assert!(w.u.len() >= nn * cin * cout && tmp.len() >= cout * qmax && sp.masks.len() >= 3 * qmax);
+    assert!(w.off.iter().all(|&o| o as usize + qmax <= *ci_stride));
+    assert!(w.vbuf.len() >= 2 * cin * nn * l && w.mbuf.len() >= 2 * cout * nn * l);
+    assert!(w.u.len() >= nn * cin * cout && tmp.len() >= cout * 4 * qmax);
+    assert!(w.masks.is_empty() || w.masks.len() >= 16 * qmax);
     assert!(bias.len() >= cout);
+    let off: [usize; 64] = std::array::from_fn(|t| w.off.get(t).map_or(0, |&o| o as usize));
     let t = Tile {
         input: input.as_ptr(),
         ci_stride: *ci_stride,
         cin,
         cout,
         qmax,
-        sp,
+        off,
         bias,
-        bt,
-        at,
     };
     let mut q = 0;
     while q + 2 * l <= qmax {
         // SAFETY: `q + 2 * LANES <= qmax` and the buffers are sized as asserted above.
-        unsafe { t.run::<S, 2>(w, tmp, q) };
+        unsafe { t.run::<S, N, 2>(w, tmp, q) };
         q += 2 * l;
     }
     if q < qmax {
         // SAFETY: as above, for the last vector.
-        unsafe { t.run::<S, 1>(w, tmp, q) };
+        unsafe { t.run::<S, N, 1>(w, tmp, q) };
     }
 }
 
 /// What every tile position of a layer shares.
-struct Tile<'a, const N: usize> {
+struct Tile<'a> {
     input: *const f32,
     ci_stride: usize,
     cin: usize,
     cout: usize,
     qmax: usize,
-    sp: &'a super::plan::Spatial,
+    /// Offsets of the tile's inputs, `[u * N + v]`.
+    off: [usize; 64],
     bias: &'a [f32],
-    bt: &'a [[f32; N]; N],
-    at: &'a [[f32; N]; 2],
 }
 
-impl<const N: usize> Tile<'_, N> {
+impl Tile<'_> {
     /// `Q` position vectors from `q`: input transform, products, output transform, pool.
     ///
     /// # Safety
     /// `q + Q * LANES <= qmax`, the buffers sized as [`layer_n`] asserts; `S`'s set present.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // Matrix products index several arrays at once.
-    unsafe fn run<S: Simd, const Q: usize>(&self, w: &mut Winograd, tmp: &mut [f32], q: usize) {
-        let (l, nn, bt, at, sp) = (S::LANES, N * N, self.bt, self.at, self.sp);
-        // SAFETY (whole body): reads stay in the input planes (offsets `row_off[u] + col_off[v]
-        // + q + Q * LANES <= ci_stride`, as the spatial kernel's), `vbuf` holds
-        // `cin * n² * 2 * LANES`, `mbuf` `8 * n² * 2 * LANES`, `u` `n² * cin * cout`, `tmp`
-        // `cout * qmax`, masks `3 * qmax`.
+    unsafe fn run<S: Simd, const N: usize, const Q: usize>(
+        &self,
+        w: &mut Winograd,
+        tmp: &mut [f32],
+        q: usize,
+    ) {
+        let (l, nn) = (S::LANES, N * N);
+        // SAFETY (whole body): reads stay in the input planes (offsets `off[t] + q + Q * LANES
+        // <= qmax + off[t] <= ci_stride`, asserted), `vbuf` holds `cin * n² * 2 * LANES`,
+        // `mbuf` `cout * n² * 2 * LANES`, `u` `n² * cin * cout`, `tmp` `cout * 4 * qmax`, masks
+        // `16 * qmax` when present.
         unsafe {
             let vb = w.vbuf.as_mut_ptr();
             for ci in 0..self.cin {
                 for qv in 0..Q {
                     let base = self.input.add(ci * self.ci_stride + q + qv * l);
-                    // T = Bᵀ X, one column of X at a time.
+                    // T = Bᵀ X, one column of X at a time (kept transposed, `t[v][a]`).
+                    // Plain loops, not `array::from_fn`: its closures would not be inlined.
                     let mut t = [[S::zero(); N]; N];
                     for v in 0..N {
-                        let x: [S::V; N] = std::array::from_fn(|u| {
-                            S::load(base.add((sp.row_off[u] + sp.col_off[v]) as usize))
-                        });
-                        for a in 0..N {
-                            let mut acc = S::zero();
-                            for u in 0..N {
-                                acc = madd::<S>(bt[a][u], x[u], acc);
-                            }
-                            t[a][v] = acc;
+                        let mut x = [S::zero(); N];
+                        for u in 0..N {
+                            x[u] = S::load(base.add(self.off[u * N + v]));
                         }
+                        t[v] = input_transform::<S, N>(&x);
                     }
-                    // V = T B, one row of T at a time; stored `[ci][xi][Q][LANES]`.
-                    for (a, ta) in t.iter().enumerate() {
-                        for b in 0..N {
-                            let mut acc = S::zero();
-                            for v in 0..N {
-                                acc = madd::<S>(bt[b][v], ta[v], acc);
-                            }
-                            S::store(vb.add(((ci * nn + a * N + b) * Q + qv) * l), acc);
+                    // V = T B, one row of T at a time; stored `[xi][ci][Q][LANES]` (channels
+                    // contiguous: the products read them in turn).
+                    for a in 0..N {
+                        let mut row = [S::zero(); N];
+                        for v in 0..N {
+                            row[v] = t[v][a];
+                        }
+                        for (b, v) in input_transform::<S, N>(&row).into_iter().enumerate() {
+                            S::store(vb.add((((a * N + b) * self.cin + ci) * Q + qv) * l), v);
                         }
                     }
                 }
             }
-            let block = 8 / Q;
-            let mut co = 0;
-            while co < self.cout {
-                let nb = (self.cout - co).min(block);
-                let p = Products {
-                    u: w.u.as_ptr(),
-                    v: vb,
-                    m: w.mbuf.as_mut_ptr(),
-                    cin: self.cin,
-                    cout: self.cout,
-                    co,
-                };
-                match nb {
-                    1 => p.run::<S, N, Q, 1>(),
-                    2 => p.run::<S, N, Q, 2>(),
-                    3 => p.run::<S, N, Q, 3>(),
-                    4 => p.run::<S, N, Q, 4>(),
-                    5 => p.run::<S, N, Q, 5>(),
-                    6 => p.run::<S, N, Q, 6>(),
-                    7 => p.run::<S, N, Q, 7>(),
-                    _ => p.run::<S, N, Q, 8>(),
+            // The products, one transformed position `xi` at a time for every output channel:
+            // its inputs and kernels stay in L1 while all channels use them.
+            let block = if Q == 2 { 5 } else { 8 };
+            let p = Products {
+                u: w.u.as_ptr(),
+                v: vb,
+                m: w.mbuf.as_mut_ptr(),
+                cin: self.cin,
+                cout: self.cout,
+            };
+            for xi in 0..nn {
+                let mut co = 0;
+                while co < self.cout {
+                    let nb = (self.cout - co).min(block);
+                    match nb {
+                        1 => p.run::<S, N, Q, 1>(xi, co),
+                        2 => p.run::<S, N, Q, 2>(xi, co),
+                        3 => p.run::<S, N, Q, 3>(xi, co),
+                        4 => p.run::<S, N, Q, 4>(xi, co),
+                        5 => p.run::<S, N, Q, 5>(xi, co),
+                        6 => p.run::<S, N, Q, 6>(xi, co),
+                        7 => p.run::<S, N, Q, 7>(xi, co),
+                        _ => p.run::<S, N, Q, 8>(xi, co),
+                    }
+                    co += nb;
                 }
+            }
+            for co in 0..self.cout {
+                let bias = S::splat(self.bias[co]);
                 for qv in 0..Q {
                     let qq = q + qv * l;
-                    let masks = [
-                        S::load(sp.masks.as_ptr().add(qq)),
-                        S::load(sp.masks.as_ptr().add(self.qmax + qq)),
-                        S::load(sp.masks.as_ptr().add(2 * self.qmax + qq)),
-                    ];
-                    for c in 0..nb {
-                        let m = w.mbuf.as_ptr().add(c * nn * Q * l + qv * l);
-                        // Z = Aᵀ M (2 x N), one column of M at a time; Y = Z A (2 x 2).
-                        let mut z = [[S::zero(); N]; 2];
+                    let m = w.mbuf.as_ptr().add(co * nn * Q * l + qv * l);
+                    // Z = Aᵀ M (4 x N), one column of M at a time; Y = Z A (4 x 4).
+                    let mut z = [[S::zero(); M]; N];
+                    for b in 0..N {
+                        let mut col = [S::zero(); N];
+                        for a in 0..N {
+                            col[a] = S::load(m.add((a * N + b) * Q * l));
+                        }
+                        z[b] = output_transform::<S, N>(&col);
+                    }
+                    let mut y = [S::zero(); M * M];
+                    for r in 0..M {
+                        let mut row = [S::zero(); N];
                         for b in 0..N {
-                            let col: [S::V; N] =
-                                std::array::from_fn(|a| S::load(m.add((a * N + b) * Q * l)));
-                            for (r, zr) in z.iter_mut().enumerate() {
-                                let mut acc = S::zero();
-                                for a in 0..N {
-                                    acc = madd::<S>(at[r][a], col[a], acc);
-                                }
-                                zr[b] = acc;
-                            }
+                            row[b] = z[b][r];
                         }
-                        let mut y = [S::zero(); 4];
-                        for (r, zr) in z.iter().enumerate() {
-                            for s in 0..2 {
-                                let mut acc = S::zero();
-                                for b in 0..N {
-                                    acc = madd::<S>(at[s][b], zr[b], acc);
-                                }
-                                y[r * 2 + s] = acc;
-                            }
+                        let yr = output_transform::<S, N>(&row);
+                        y[r * M..(r + 1) * M].copy_from_slice(&yr);
+                    }
+                    if !w.masks.is_empty() {
+                        for (o, yo) in y.iter_mut().enumerate() {
+                            let mask = S::load(w.masks.as_ptr().add(o * self.qmax + qq));
+                            *yo = S::add(*yo, mask);
                         }
-                        let top = S::max(
-                            S::max(y[0], S::add(y[1], masks[0])),
-                            S::max(S::add(y[2], masks[1]), S::add(y[3], masks[2])),
-                        );
-                        let out = S::max(S::add(top, S::splat(self.bias[co + c])), S::zero());
-                        S::store(tmp.as_mut_ptr().add((co + c) * self.qmax + qq), out);
+                    }
+                    for win in 0..4 {
+                        let o = (win / 2) * 2 * M + (win % 2) * 2;
+                        let top = S::max(S::max(y[o], y[o + 1]), S::max(y[o + M], y[o + M + 1]));
+                        let out = S::max(S::add(top, bias), S::zero());
+                        let at = (co * 4 + win) * self.qmax + qq;
+                        S::store(tmp.as_mut_ptr().add(at), out);
                     }
                 }
-                co += nb;
             }
         }
     }
 }
 
-/// The element-wise products of a block of output channels from `co`.
+/// The element-wise products: `M[co][xi][qv] = sum over ci of U[xi][ci][co] * V[xi][ci][qv]`.
 struct Products {
     u: *const f32,
     v: *const f32,
     m: *mut f32,
     cin: usize,
     cout: usize,
-    co: usize,
 }
 
 impl Products {
-    /// `M[c][xi][qv] = sum over ci of U[xi][ci][co + c] * V[ci][xi][qv]` for `NB` channels and
-    /// `Q` position vectors.
+    /// The products at position `xi` for the `NB` channels from `co` and `Q` position vectors.
     ///
     /// # Safety
-    /// `v` holds `cin * N² * Q * LANES`, `m` room for `NB * N² * Q * LANES`, `u`
-    /// `N² * cin * cout` with `co + NB <= cout`.
+    /// `v` holds `N² * cin * Q * LANES`, `m` room for `cout * N² * Q * LANES`, `u`
+    /// `N² * cin * cout`; `xi < N²` and `co + NB <= cout`.
     #[inline(always)]
-    unsafe fn run<S: Simd, const N: usize, const Q: usize, const NB: usize>(&self) {
+    unsafe fn run<S: Simd, const N: usize, const Q: usize, const NB: usize>(
+        &self,
+        xi: usize,
+        co: usize,
+    ) {
         let (l, nn) = (S::LANES, N * N);
         // SAFETY: see the contract.
         unsafe {
-            for xi in 0..nn {
-                let ux = self.u.add(xi * self.cin * self.cout + self.co);
-                let mut acc = [[S::zero(); Q]; NB];
-                for ci in 0..self.cin {
-                    let vp = self.v.add((ci * nn + xi) * Q * l);
-                    let v: [S::V; Q] = std::array::from_fn(|qv| S::load(vp.add(qv * l)));
-                    let uc = ux.add(ci * self.cout);
-                    for (c, acc) in acc.iter_mut().enumerate() {
-                        let u = S::splat(*uc.add(c));
-                        for qv in 0..Q {
-                            acc[qv] = S::fma(u, v[qv], acc[qv]);
-                        }
+            let ux = self.u.add(xi * self.cin * self.cout + co);
+            let mut acc = [[S::zero(); Q]; NB];
+            for ci in 0..self.cin {
+                let vp = self.v.add((xi * self.cin + ci) * Q * l);
+                let mut v = [S::zero(); Q];
+                for (qv, v) in v.iter_mut().enumerate() {
+                    *v = S::load(vp.add(qv * l));
+                }
+                let uc = ux.add(ci * self.cout);
+                for (c, acc) in acc.iter_mut().enumerate() {
+                    let u = S::splat(*uc.add(c));
+                    for qv in 0..Q {
+                        acc[qv] = S::fma(u, v[qv], acc[qv]);
                     }
                 }
-                for (c, acc) in acc.iter().enumerate() {
-                    for (qv, a) in acc.iter().enumerate() {
-                        S::store(self.m.add(((c * nn + xi) * Q + qv) * l), *a);
-                    }
+            }
+            for (c, acc) in acc.iter().enumerate() {
+                for (qv, a) in acc.iter().enumerate() {
+                    S::store(self.m.add((((co + c) * nn + xi) * Q + qv) * l), *a);
                 }
             }
         }
@@ -358,13 +445,106 @@ impl Products {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kernels::simd::Portable;
+
+    /// `Bᵀ` for k = 3 (points 0, 1, -1, 2, -2, infinity), as [`matrices`] computes it.
+    const BT6: [[f32; 6]; 6] = [
+        [1.0, 0.0, -1.25, 0.0, 0.25, 0.0],
+        [0.0, 2.0 / 3.0, 2.0 / 3.0, -1.0 / 6.0, -1.0 / 6.0, 0.0],
+        [0.0, -2.0 / 3.0, 2.0 / 3.0, 1.0 / 6.0, -1.0 / 6.0, 0.0],
+        [0.0, -1.0 / 12.0, -1.0 / 24.0, 1.0 / 12.0, 1.0 / 24.0, 0.0],
+        [0.0, 1.0 / 12.0, -1.0 / 24.0, -1.0 / 12.0, 1.0 / 24.0, 0.0],
+        [0.0, 4.0, 0.0, -5.0, 0.0, 1.0],
+    ];
+
+    /// `Aᵀ` for k = 3.
+    const AT6: [[f32; 6]; M] = [
+        [1.0, 1.0, 1.0, 1.0, 1.0, 0.0],
+        [0.0, 1.0, -1.0, 2.0, -2.0, 0.0],
+        [0.0, 1.0, 1.0, 4.0, 4.0, 0.0],
+        [0.0, 1.0, -1.0, 8.0, -8.0, 1.0],
+    ];
+
+    /// `Bᵀ` for k = 5 (points 0, 1, -1, 2, -2, 1/2, -1/2, infinity), as [`matrices`] computes it.
+    const BT8: [[f32; 8]; 8] = [
+        [1.0, 0.0, -21.0 / 4.0, 0.0, 21.0 / 4.0, 0.0, -1.0, 0.0],
+        [
+            0.0,
+            -2.0 / 9.0,
+            -2.0 / 9.0,
+            17.0 / 18.0,
+            17.0 / 18.0,
+            -2.0 / 9.0,
+            -2.0 / 9.0,
+            0.0,
+        ],
+        [
+            0.0,
+            2.0 / 9.0,
+            -2.0 / 9.0,
+            -17.0 / 18.0,
+            17.0 / 18.0,
+            2.0 / 9.0,
+            -2.0 / 9.0,
+            0.0,
+        ],
+        [
+            0.0,
+            1.0 / 180.0,
+            1.0 / 360.0,
+            -1.0 / 36.0,
+            -1.0 / 72.0,
+            1.0 / 45.0,
+            1.0 / 90.0,
+            0.0,
+        ],
+        [
+            0.0,
+            -1.0 / 180.0,
+            1.0 / 360.0,
+            1.0 / 36.0,
+            -1.0 / 72.0,
+            -1.0 / 45.0,
+            1.0 / 90.0,
+            0.0,
+        ],
+        [
+            0.0,
+            64.0 / 45.0,
+            128.0 / 45.0,
+            -16.0 / 9.0,
+            -32.0 / 9.0,
+            16.0 / 45.0,
+            32.0 / 45.0,
+            0.0,
+        ],
+        [
+            0.0,
+            -64.0 / 45.0,
+            128.0 / 45.0,
+            16.0 / 9.0,
+            -32.0 / 9.0,
+            -16.0 / 45.0,
+            32.0 / 45.0,
+            0.0,
+        ],
+        [0.0, -1.0, 0.0, 21.0 / 4.0, 0.0, -21.0 / 4.0, 0.0, 1.0],
+    ];
+
+    /// `Aᵀ` for k = 5.
+    const AT8: [[f32; 8]; M] = [
+        [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0],
+        [0.0, 1.0, -1.0, 2.0, -2.0, 0.5, -0.5, 0.0],
+        [0.0, 1.0, 1.0, 4.0, 4.0, 0.25, 0.25, 0.0],
+        [0.0, 1.0, -1.0, 8.0, -8.0, 0.125, -0.125, 1.0],
+    ];
 
     /// The 1D identity behind the 2D one: `Aᵀ [(G g) ⊙ (Bᵀ d)]` is the correlation of `d` by
     /// `g`, for every kernel side supported.
     #[test]
-    fn the_transforms_compute_a_two_output_correlation() {
-        for k in 1..MAX_N {
-            let n = k + 1;
+    fn the_transforms_compute_a_four_output_correlation() {
+        for k in 1..=MAX_N - M + 1 {
+            let n = k + M - 1;
             let (bt, g, at) = matrices(k);
             let gk: Vec<f64> = (0..k).map(|t| 0.3 + t as f64 * 0.7).collect();
             let d: Vec<f64> = (0..n).map(|s| 1.0 - s as f64 * 0.45).collect();
@@ -374,7 +554,7 @@ mod tests {
             let bd: Vec<f64> = (0..n)
                 .map(|xi| (0..n).map(|s| bt[xi * n + s] * d[s]).sum())
                 .collect();
-            for out in 0..2 {
+            for out in 0..M {
                 let got: f64 = (0..n).map(|xi| at[out * n + xi] * gg[xi] * bd[xi]).sum();
                 let want: f64 = (0..k).map(|t| gk[t] * d[out + t]).sum();
                 assert!(
@@ -388,8 +568,8 @@ mod tests {
     #[test]
     fn the_constant_transforms_match_the_computed_ones() {
         for (k, bt, at) in [
-            (3, BT4.concat(), AT4.concat()),
-            (5, BT6.concat(), AT6.concat()),
+            (3, BT6.concat(), AT6.concat()),
+            (5, BT8.concat(), AT8.concat()),
         ] {
             let (want_bt, _, want_at) = matrices(k);
             for (got, want) in bt.iter().zip(&want_bt).chain(at.iter().zip(&want_at)) {
@@ -399,5 +579,39 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The folded transforms are the matrices: each unit input gives its column.
+    #[test]
+    fn the_folded_transforms_multiply_by_the_matrices() {
+        fn check<const N: usize>(bt: &[[f32; N]; N], at: &[[f32; N]; M]) {
+            for i in 0..N {
+                // SAFETY: the portable set is plain Rust.
+                let (yb, ya) = unsafe {
+                    let x: [[f32; 8]; N] =
+                        std::array::from_fn(|j| [f32::from(u8::from(i == j)); 8]);
+                    (
+                        input_transform::<Portable, N>(&x),
+                        output_transform::<Portable, N>(&x),
+                    )
+                };
+                for a in 0..N {
+                    assert!(
+                        (yb[a][0] - bt[a][i]).abs() < 1e-6,
+                        "Bᵀ {N}: [{a}][{i}] {}",
+                        yb[a][0]
+                    );
+                }
+                for a in 0..M {
+                    assert!(
+                        (ya[a][0] - at[a][i]).abs() < 1e-6,
+                        "Aᵀ {N}: [{a}][{i}] {}",
+                        ya[a][0]
+                    );
+                }
+            }
+        }
+        check::<6>(&BT6, &AT6);
+        check::<8>(&BT8, &AT8);
     }
 }
