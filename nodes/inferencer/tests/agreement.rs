@@ -60,6 +60,14 @@ fn shapes() -> Vec<(&'static str, Arch)> {
                 fc: fc(&[64, 10]),
             },
         ),
+        (
+            "FC 260: more outputs than one pass keeps in registers",
+            Arch {
+                input_side: 36,
+                conv: vec![conv(6, 5, 2)],
+                fc: fc(&[260, 10]),
+            },
+        ),
     ]
 }
 
@@ -67,8 +75,16 @@ fn check(name: &str, arch: &Arch, isa: Isa, seed: u64) {
     let model = Model::random(arch, seed).expect("valid architecture");
     let mut fast = Inferencer::with_isa(&model, isa).expect("available");
     let mut out = vec![0.0; arch.outputs()];
-    for k in 0..3 {
-        let input = frame(arch.inputs(), seed * 10 + k);
+    for k in 0..4 {
+        let mut input = frame(arch.inputs(), seed * 10 + k);
+        if k == 3 {
+            // Mostly zeros, as a DVS histogram of a quiet scene: the kernels skip zero inputs.
+            for (i, v) in input.iter_mut().enumerate() {
+                if i % 7 != 0 {
+                    *v = 0.0;
+                }
+            }
+        }
         let want = reference::forward(&model, &input).expect("reference");
         fast.infer_slice(&input, &mut out).expect("fast");
         for (n, (&got, &want)) in out.iter().zip(&want).enumerate() {

@@ -41,7 +41,7 @@ unsafe fn forward<S: Simd>(plan: &mut Plan, input: &[f32], out: &mut [f32]) {
         scatter(layer, &mut tail[0]);
     }
     let base = conv.len();
-    for (n, layer) in fc.iter().enumerate() {
+    for (n, layer) in fc.iter_mut().enumerate() {
         let (head, tail) = bufs.split_at_mut(base + n + 1);
         // SAFETY: as above, for `fc_layer`.
         unsafe { fc_layer::<S>(layer, &head[base + n], &mut tail[0]) };
@@ -75,46 +75,110 @@ fn softmax(logits: &[f32], out: &mut [f32]) {
     }
 }
 
-/// One fully connected layer: `out = W x + b`, ReLU if the plan says so. Four rows at a time,
-/// two accumulators per row.
+/// One fully connected layer: `out = W x + b`, ReLU if the plan says so. Input-major: each
+/// non-zero input adds its weight column to the outputs, a chunk of output vectors at a time in
+/// registers; zero inputs are skipped (exactly: they add nothing).
 ///
 /// # Safety
-/// `x` holds `in_pad` floats, `out` at least `rows`; the CPU has `S`'s set.
+/// `x` holds `inputs` floats, `out` at least `rows`; the CPU has `S`'s set.
 #[inline(always)]
-unsafe fn fc_layer<S: Simd>(layer: &FcPlan, x: &[f32], out: &mut [f32]) {
-    let n = layer.in_pad;
-    assert!(x.len() >= n && out.len() >= layer.rows && n.is_multiple_of(2 * S::LANES));
-    assert!(layer.weights.len() >= layer.rows * n);
-    let xp = x.as_ptr();
-    let wp = layer.weights.as_ptr();
-    let mut r = 0;
-    while r < layer.rows {
-        let nr = (layer.rows - r).min(4);
-        let mut sums = [0.0f32; 4];
-        // SAFETY: rows `r..r + nr` of `in_pad` weights exist (asserted above) and `x` holds
-        // `in_pad` floats; `in_pad` is a multiple of two vectors.
+unsafe fn fc_layer<S: Simd>(layer: &mut FcPlan, x: &[f32], out: &mut [f32]) {
+    let n = layer.inputs;
+    assert!(x.len() >= n && out.len() >= layer.rows && layer.nonzero.len() >= n);
+    let mut count = 0;
+    for (i, &v) in x[..n].iter().enumerate() {
+        layer.nonzero[count] = i as u32;
+        count += usize::from(v != 0.0);
+    }
+    let nonzero = &layer.nonzero[..count];
+    let padded = layer.out.len();
+    assert!(layer.bias.len() == padded && layer.weights.len() >= n * padded);
+    for &(row0, nv) in &layer.chunks {
+        assert!(row0 + nv * S::LANES <= padded);
+        // SAFETY: the chunk's `n * nv * LANES` weights start at `row0 * n` (the plan's layout,
+        // sizes asserted), every index in `nonzero` is below `n`, and `out` holds the chunk.
         unsafe {
-            let mut acc = [[S::zero(); 2]; 4];
-            let mut i = 0;
-            while i < n {
-                let x0 = S::load(xp.add(i));
-                let x1 = S::load(xp.add(i + S::LANES));
-                for (k, acc) in acc.iter_mut().enumerate().take(nr) {
-                    let row = wp.add((r + k) * n + i);
-                    acc[0] = S::fma(S::load(row), x0, acc[0]);
-                    acc[1] = S::fma(S::load(row.add(S::LANES)), x1, acc[1]);
+            let w = layer.weights.as_ptr().add(row0 * n);
+            let o = layer.out.as_mut_ptr().add(row0);
+            let b = layer.bias.as_ptr().add(row0);
+            match nv {
+                1 => fc_chunk::<S, 1>(w, x, nonzero, b, o),
+                2 => fc_chunk::<S, 2>(w, x, nonzero, b, o),
+                3 => fc_chunk::<S, 3>(w, x, nonzero, b, o),
+                4 => fc_chunk::<S, 4>(w, x, nonzero, b, o),
+                5 => fc_chunk::<S, 5>(w, x, nonzero, b, o),
+                6 => fc_chunk::<S, 6>(w, x, nonzero, b, o),
+                7 => fc_chunk::<S, 7>(w, x, nonzero, b, o),
+                8 => fc_chunk::<S, 8>(w, x, nonzero, b, o),
+                9 => fc_chunk::<S, 9>(w, x, nonzero, b, o),
+                10 => fc_chunk::<S, 10>(w, x, nonzero, b, o),
+                11 => fc_chunk::<S, 11>(w, x, nonzero, b, o),
+                12 => fc_chunk::<S, 12>(w, x, nonzero, b, o),
+                13 => fc_chunk::<S, 13>(w, x, nonzero, b, o),
+                _ => fc_chunk::<S, 14>(w, x, nonzero, b, o),
+            }
+        }
+    }
+    for (o, &v) in out[..layer.rows].iter_mut().zip(&layer.out) {
+        *o = if layer.relu { v.max(0.0) } else { v };
+    }
+}
+
+/// How many non-zero inputs ahead the fully connected kernel prefetches weight columns
+/// (measured on the shipped weights and recorded inputs: 8 and 16 alike, both faster than 2
+/// or none).
+const FC_PREFETCH_AHEAD: usize = 8;
+
+/// Asks for the cache line of `p` in every cache level (a hint: never faults).
+#[inline(always)]
+fn prefetch(p: *const f32) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is part of x86-64, and a prefetch of any address is only a hint.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
+/// `NV` output vectors: bias plus, for each listed input, its value times its weights.
+///
+/// # Safety
+/// `w` holds `NV * LANES` weights per input of `x`, every index of `nonzero` is inside `x`,
+/// `bias` and `out` hold `NV * LANES`; the CPU has `S`'s set.
+#[inline(always)]
+unsafe fn fc_chunk<S: Simd, const NV: usize>(
+    w: *const f32,
+    x: &[f32],
+    nonzero: &[u32],
+    bias: *const f32,
+    out: *mut f32,
+) {
+    let width = NV * S::LANES;
+    // SAFETY: see the contract.
+    unsafe {
+        let mut acc = [S::zero(); NV];
+        for (v, acc) in acc.iter_mut().enumerate() {
+            *acc = S::load(bias.add(v * S::LANES));
+        }
+        for (k, &i) in nonzero.iter().enumerate() {
+            let i = i as usize;
+            let xv = S::splat(*x.get_unchecked(i));
+            let col = w.add(i * width);
+            // The columns read are not consecutive once inputs are skipped: fetch ahead.
+            if let Some(&ahead) = nonzero.get(k + FC_PREFETCH_AHEAD) {
+                let ahead = w.add(ahead as usize * width);
+                for line in (0..width).step_by(16) {
+                    prefetch(ahead.add(line));
                 }
-                i += 2 * S::LANES;
             }
-            for (s, acc) in sums.iter_mut().zip(&acc) {
-                *s = S::hsum(S::add(acc[0], acc[1]));
+            for (v, acc) in acc.iter_mut().enumerate() {
+                *acc = S::fma(S::load(col.add(v * S::LANES)), xv, *acc);
             }
         }
-        for k in 0..nr {
-            let v = sums[k] + layer.bias[r + k];
-            out[r + k] = if layer.relu { v.max(0.0) } else { v };
+        for (v, acc) in acc.iter().enumerate() {
+            S::store(out.add(v * S::LANES), *acc);
         }
-        r += nr;
     }
 }
 

@@ -254,19 +254,31 @@ fn winograd(s: &ConvShape, weight: &[f32], l: &Layout, lanes: usize) -> Winograd
     }
 }
 
-/// A fully connected layer laid out for the kernels.
+/// Most output vectors one pass of the fully connected kernel keeps in registers: 14
+/// accumulators and the broadcast input fit AVX2's 16 registers (PRED18's FC 100 is 13
+/// vectors of 8: one pass).
+pub(crate) const FC_CHUNK_VECTORS: usize = 14;
+
+/// A fully connected layer laid out for the kernels: input-major, so that an input that is
+/// zero (most of them after ReLU and pooling) costs nothing, its weights never read.
 #[derive(Debug, Clone)]
 pub(crate) struct FcPlan {
-    /// Inputs, padded with zero weights to a multiple of [`ALIGN`].
-    pub in_pad: usize,
+    /// Inputs.
+    pub inputs: usize,
     /// Outputs.
     pub rows: usize,
-    /// Weights `[out][in_pad]`.
+    /// Output chunks: first row and vectors (at most [`FC_CHUNK_VECTORS`]), one pass each.
+    pub chunks: Vec<(usize, usize)>,
+    /// Weights by chunk, each `[input][vectors * lanes]` (rows past `rows` zero).
     pub weights: Vec<f32>,
-    /// One bias per output.
+    /// One bias per output, padded with zeros to whole vectors.
     pub bias: Vec<f32>,
     /// ReLU after it (all but the last).
     pub relu: bool,
+    /// Scratch: the indices of the non-zero inputs of the frame.
+    pub nonzero: Vec<u32>,
+    /// Scratch: the outputs, padded to whole vectors.
+    pub out: Vec<f32>,
 }
 
 /// Vector geometry of an instruction set.
@@ -326,7 +338,15 @@ impl Plan {
             .iter()
             .zip(model.fc())
             .enumerate()
-            .map(|(n, (s, layer))| fc_plan(s, &layer.weight, &layer.bias, n + 1 < fc_shapes.len()))
+            .map(|(n, (s, layer))| {
+                fc_plan(
+                    s,
+                    &layer.weight,
+                    &layer.bias,
+                    n + 1 < fc_shapes.len(),
+                    g.lanes,
+                )
+            })
             .collect();
         Self {
             input_src,
@@ -461,22 +481,38 @@ fn spatial(s: &ConvShape, weight: &[f32], l: &Layout, g: Geometry) -> Spatial {
     }
 }
 
-/// Lays out a fully connected layer.
-fn fc_plan(s: &FcShape, weight: &[f32], bias: &[f32], relu: bool) -> FcPlan {
-    let in_pad = round_up(s.in_features, ALIGN);
-    let mut weights = vec![0.0; s.out_features * in_pad];
-    for (row, src) in weights
-        .chunks_exact_mut(in_pad)
-        .zip(weight.chunks_exact(s.in_features))
-    {
-        row[..s.in_features].copy_from_slice(src);
+/// Lays out a fully connected layer for vectors of `lanes`.
+fn fc_plan(s: &FcShape, weight: &[f32], bias: &[f32], relu: bool, lanes: usize) -> FcPlan {
+    let (inputs, rows) = (s.in_features, s.out_features);
+    let vectors = rows.div_ceil(lanes);
+    let mut chunks = Vec::new();
+    let mut row = 0;
+    for nv in split(vectors, FC_CHUNK_VECTORS) {
+        chunks.push((row, nv));
+        row += nv * lanes;
     }
+    let padded = vectors * lanes;
+    let mut weights = vec![0.0; inputs * padded];
+    for &(row0, nv) in &chunks {
+        let width = nv * lanes;
+        let base = row0 * inputs;
+        for i in 0..inputs {
+            for c in 0..width.min(rows.saturating_sub(row0)) {
+                weights[base + i * width + c] = weight[(row0 + c) * inputs + i];
+            }
+        }
+    }
+    let mut padded_bias = vec![0.0; padded];
+    padded_bias[..rows].copy_from_slice(bias);
     FcPlan {
-        in_pad,
-        rows: s.out_features,
+        inputs,
+        rows,
+        chunks,
         weights,
-        bias: bias.to_vec(),
+        bias: padded_bias,
         relu,
+        nonzero: vec![0; inputs],
+        out: vec![0.0; padded],
     }
 }
 

@@ -30,8 +30,6 @@ pub(crate) trait Simd {
     unsafe fn mul(a: Self::V, b: Self::V) -> Self::V;
     /// Lane-wise maximum.
     unsafe fn max(a: Self::V, b: Self::V) -> Self::V;
-    /// Sum of the lanes.
-    unsafe fn hsum(v: Self::V) -> f32;
 }
 
 /// Plain arrays the compiler vectorises for the target (SSE2 on x86-64, NEON on aarch64).
@@ -82,11 +80,6 @@ impl Simd for Portable {
     #[inline(always)]
     unsafe fn max(a: Self::V, b: Self::V) -> Self::V {
         std::array::from_fn(|i| if a[i] > b[i] { a[i] } else { b[i] })
-    }
-    #[inline(always)]
-    unsafe fn hsum(v: Self::V) -> f32 {
-        let h: [f32; 4] = std::array::from_fn(|i| v[i] + v[i + 4]);
-        (h[0] + h[2]) + (h[1] + h[3])
     }
 }
 
@@ -151,16 +144,6 @@ mod x86 {
             // SAFETY: as `zero`.
             unsafe { _mm256_max_ps(a, b) }
         }
-        #[inline(always)]
-        unsafe fn hsum(v: __m256) -> f32 {
-            // SAFETY: as `zero` (SSE is part of x86-64).
-            unsafe {
-                let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
-                let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
-                let s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 1));
-                _mm_cvtss_f32(s)
-            }
-        }
     }
 
     /// AVX-512F: 16 lanes, 32 registers.
@@ -215,11 +198,6 @@ mod x86 {
         unsafe fn max(a: __m512, b: __m512) -> __m512 {
             // SAFETY: as `zero`.
             unsafe { _mm512_max_ps(a, b) }
-        }
-        #[inline(always)]
-        unsafe fn hsum(v: __m512) -> f32 {
-            // SAFETY: as `zero`.
-            unsafe { _mm512_reduce_add_ps(v) }
         }
     }
 }
