@@ -191,9 +191,10 @@ pub(crate) struct ConvPlan {
 }
 
 /// Whether a conv block runs the Winograd kernel: kernel 3 or 5 (tiles of at most 8x8, where
-/// f32 keeps the error near 1e-6) and enough input channels to share the transforms.
+/// f32 keeps the error near 1e-6), and either one input channel (the products fuse into the
+/// output transform) or enough to share the transforms.
 pub(crate) fn use_winograd(s: &ConvShape) -> bool {
-    (s.kernel == 3 || s.kernel == 5) && s.in_channels >= 4
+    (s.kernel == 3 || s.kernel == 5) && (s.in_channels == 1 || s.in_channels >= 4)
 }
 
 /// Winograd tiles per side of block `s`: each 4x4 tile is 2x2 pool windows.
@@ -522,13 +523,14 @@ mod tests {
     use crate::arch::Arch;
 
     #[test]
-    fn pred18_runs_its_first_layer_spatially_and_its_second_by_winograd() {
-        let shapes = Arch::pred18(36).conv_shapes();
-        assert!(
-            !use_winograd(&shapes[0]),
-            "one input channel: the transforms would not pay"
-        );
-        assert!(use_winograd(&shapes[1]));
+    fn pred18_runs_both_conv_blocks_by_winograd_and_a_7x7_spatially() {
+        for s in Arch::pred18(36).conv_shapes() {
+            assert!(use_winograd(&s), "{s:?}");
+        }
+        let mut wide = Arch::pred18(36);
+        wide.conv[0].kernel = 7;
+        wide.conv[0].padding = 3;
+        assert!(!use_winograd(&wide.conv_shapes()[0]));
     }
 
     #[test]

@@ -324,6 +324,12 @@ impl Tile<'_> {
                     }
                 }
             }
+            if self.cin == 1 {
+                // One input channel: each product is one multiply, done where the output
+                // transform reads it (no products buffer).
+                self.outputs::<S, N, Q, true>(w, tmp, q);
+                return;
+            }
             // The products, one transformed position `xi` at a time for every output channel:
             // its inputs and kernels stay in L1 while all channels use them.
             let block = if Q == 2 { 5 } else { 8 };
@@ -351,17 +357,46 @@ impl Tile<'_> {
                     co += nb;
                 }
             }
+            self.outputs::<S, N, Q, false>(w, tmp, q);
+        }
+    }
+
+    /// The output transform of every channel and position vector, then mask, pool, bias and
+    /// ReLU into `tmp`. `FUSED` (one input channel): the products are made here from `vbuf`
+    /// and `u` instead of read from `mbuf`.
+    ///
+    /// # Safety
+    /// As [`Tile::run`], after its input transform (and products unless `FUSED`).
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // Matrix products index several arrays at once.
+    unsafe fn outputs<S: Simd, const N: usize, const Q: usize, const FUSED: bool>(
+        &self,
+        w: &Winograd,
+        tmp: &mut [f32],
+        q: usize,
+    ) {
+        let (l, nn) = (S::LANES, N * N);
+        // SAFETY: as `run`: `mbuf` holds `cout * n² * Q * LANES`, `vbuf` `n² * cin * Q *
+        // LANES`, `u` `n² * cin * cout`, `tmp` `cout * 4 * qmax`, masks `16 * qmax`.
+        unsafe {
             for co in 0..self.cout {
                 let bias = S::splat(self.bias[co]);
                 for qv in 0..Q {
                     let qq = q + qv * l;
                     let m = w.mbuf.as_ptr().add(co * nn * Q * l + qv * l);
+                    let v = w.vbuf.as_ptr().add(qv * l);
+                    let u = w.u.as_ptr().add(co);
                     // Z = Aᵀ M (4 x N), one column of M at a time; Y = Z A (4 x 4).
                     let mut z = [[S::zero(); M]; N];
                     for b in 0..N {
                         let mut col = [S::zero(); N];
                         for a in 0..N {
-                            col[a] = S::load(m.add((a * N + b) * Q * l));
+                            let xi = a * N + b;
+                            col[a] = if FUSED {
+                                S::mul(S::load(v.add(xi * Q * l)), S::splat(*u.add(xi * self.cout)))
+                            } else {
+                                S::load(m.add(xi * Q * l))
+                            };
                         }
                         z[b] = output_transform::<S, N>(&col);
                     }
