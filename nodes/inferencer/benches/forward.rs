@@ -1,10 +1,13 @@
 //! Forward-pass latency, batch 1, one thread: each input side and instruction-set path, warm
 //! and with 8 MiB written between frames (cold), against onnxruntime on the exported ONNX in
 //! the same run, and the bound from the multiply-add count at the core's measured peak FMA rate.
+//! Each median is the lowest of 3 rounds, ours and onnxruntime's alike.
 //!
 //! `cargo bench -p predator-inferencer --bench forward` prints a table; `-- --json` prints one
 //! object for the 36x36 network on the best path:
-//! `{"warm": {"predator_us", "onnxruntime_us"}, "cold": {...}, "limit_us"}`.
+//! `{"warm": {"predator_us", "onnxruntime_us"}, "cold": {...}, "limit_us", "isa", "shipped"}`,
+//! `shipped` holding `warm` and `cold` again for the shipped weights on recorded inputs (the
+//! rest: random weights on a random frame, whose inputs to each layer are rarely zero).
 //! The peer is `$PREDATOR_PEER_PYTHON` (else `.venv/bin/python` of the workspace) running
 //! `onnxruntime_bench.py` from `$PREDATOR_PEERS_DIR` (else `../shared/peers/` beside the
 //! workspace); without it the table says the peer was skipped.
@@ -19,6 +22,9 @@ const WARMUP: usize = 200;
 const WARM_FRAMES: usize = 4000;
 const COLD_FRAMES: usize = 2000;
 const FLUSH_BYTES: usize = 8 << 20;
+/// Rounds per measurement, ours and the peer's alike; the round of the lowest median counts
+/// (this host is shared: a whole round can run beside a neighbour's burst).
+const ROUNDS: usize = 3;
 
 /// Median and 99th percentile in µs.
 #[derive(Debug, Clone, Copy)]
@@ -36,15 +42,18 @@ fn stats(mut us: Vec<f64>) -> Stats {
     }
 }
 
-/// Times `frames` frames, writing `FLUSH_BYTES` between frames when `flush`.
-fn time(inf: &mut Inferencer, input: &[f32], frames: usize, flush: bool) -> Stats {
+/// Times `frames` frames, the inputs in turn, writing `FLUSH_BYTES` between frames when
+/// `flush`.
+fn time(inf: &mut Inferencer, inputs: &[Vec<f32>], frames: usize, flush: bool) -> Stats {
     let mut out = vec![0.0f32; inf.outputs()];
     let mut junk = vec![0u8; if flush { FLUSH_BYTES } else { 0 }];
-    for _ in 0..WARMUP {
-        inf.infer_slice(input, &mut out).expect("infer");
+    for k in 0..WARMUP {
+        inf.infer_slice(&inputs[k % inputs.len()], &mut out)
+            .expect("infer");
     }
     let mut us = Vec::with_capacity(frames);
-    for _ in 0..frames {
+    for k in 0..frames {
+        let input = &inputs[k % inputs.len()];
         for b in junk.iter_mut() {
             *b = b.wrapping_add(1);
         }
@@ -71,6 +80,13 @@ fn peer() -> Option<(PathBuf, PathBuf)> {
         .output()
         .is_ok_and(|o| o.status.success());
     (works && script.is_file()).then_some((python, script))
+}
+
+/// The round of the lowest median of [`ROUNDS`] runs of `run`.
+fn best_round(mut run: impl FnMut() -> Option<Stats>) -> Option<Stats> {
+    (0..ROUNDS)
+        .filter_map(|_| run())
+        .min_by(|a, b| a.median_us.total_cmp(&b.median_us))
 }
 
 /// onnxruntime's median and p99 on `onnx`, warm or flushed.
@@ -173,6 +189,25 @@ fn random_frame(n: usize) -> Vec<f32> {
     (0..n).map(|_| rng.unit()).collect()
 }
 
+/// The shipped weights and 16 CNN inputs of the held-out simulator recording (seed 201, never
+/// trained on; `predator frames sim-seed201.aedat --json`, every 190th from the 95th, as f32):
+/// the network and the inputs the pipeline runs, whose zeros the FC kernel skips.
+fn shipped() -> (Model, Vec<Vec<f32>>) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let model = Model::load(root.join("../../models/pred18.safetensors")).expect("shipped weights");
+    let bytes = std::fs::read(root.join("benches/heldout-seed201.f32")).expect("bench inputs");
+    let side = model.arch().input_side;
+    let frames = bytes
+        .chunks_exact(4 * side * side)
+        .map(|f| {
+            f.chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect()
+        })
+        .collect();
+    (model, frames)
+}
+
 fn main() {
     let json = std::env::args().any(|a| a == "--json");
     let best = Isa::best();
@@ -191,7 +226,7 @@ fn main() {
         }
         println!(
             "{:>5} {:>9} {:>6} {:>10} {:>9} {:>9} {:>9} {:>9} {:>7} {:>8} {:>7}",
-            "side",
+            "net",
             "path",
             "cache",
             "MACs",
@@ -204,31 +239,45 @@ fn main() {
             "us/lim"
         );
     }
-    for &side in sides {
-        let model = Model::random(&Arch::pred18(side), 1).expect("model");
+    // The random network on a random frame (every side), then the shipped one on recorded
+    // inputs (36).
+    let mut cases: Vec<(String, Model, Vec<Vec<f32>>)> = sides
+        .iter()
+        .map(|&side| {
+            let model = Model::random(&Arch::pred18(side), 1).expect("model");
+            (side.to_string(), model, vec![random_frame(side * side)])
+        })
+        .collect();
+    let (model, frames) = shipped();
+    cases.push(("36s".into(), model, frames));
+    let mut report = serde_json::Map::new();
+    for (label, model, inputs) in &cases {
         let macs = model.arch().macs();
         let limit_us = macs as f64 / peak * 1e6;
-        let input = random_frame(side * side);
-        let onnx = dir.join(format!("pred18-{side}.onnx"));
-        export_onnx(&model, &onnx).expect("export");
-        let ort = |flush| peer.as_ref().and_then(|p| onnxruntime(p, &onnx, flush));
+        let onnx = dir.join(format!("pred18-{label}.onnx"));
+        export_onnx(model, &onnx).expect("export");
+        let ort = |flush| best_round(|| peer.as_ref().and_then(|p| onnxruntime(p, &onnx, flush)));
         let (ort_warm, ort_cold) = (ort(false), ort(true));
         let isas = if json { vec![best] } else { Isa::available() };
         for isa in isas {
-            let mut inf = Inferencer::with_isa(&model, isa).expect("available");
-            let warm = time(&mut inf, &input, WARM_FRAMES, false);
-            let cold = time(&mut inf, &input, COLD_FRAMES, true);
+            let mut inf = Inferencer::with_isa(model, isa).expect("available");
+            let mut time = |frames, flush| {
+                best_round(|| Some(time(&mut inf, inputs, frames, flush))).expect("rounds")
+            };
+            let warm = time(WARM_FRAMES, false);
+            let cold = time(COLD_FRAMES, true);
             if json {
                 let o = |s: Option<Stats>| s.map(|s| s.median_us);
                 let v = serde_json::json!({
                     "warm": {"predator_us": warm.median_us, "onnxruntime_us": o(ort_warm)},
                     "cold": {"predator_us": cold.median_us, "onnxruntime_us": o(ort_cold)},
-                    "limit_us": limit_us,
-                    "isa": isa.name(),
                 });
-                println!("{v}");
-                if peer.is_none() {
-                    eprintln!("onnxruntime peer skipped");
+                if label == "36s" {
+                    report.insert("shipped".into(), v);
+                } else {
+                    report.extend(v.as_object().cloned().unwrap_or_default());
+                    report.insert("limit_us".into(), limit_us.into());
+                    report.insert("isa".into(), isa.name().into());
                 }
                 continue;
             }
@@ -241,10 +290,18 @@ fn main() {
                     ),
                     None => ("skipped".into(), "-".into(), "-".into()),
                 };
-                println!("{side:>5} {isa:>9} {cache:>6} {macs:>10} {:>9.1} {:>9.1} {om:>9} {op:>9} {ratio:>7} {limit_us:>8.1} {:>7.2}",
+                println!("{label:>5} {isa:>9} {cache:>6} {macs:>10} {:>9.1} {:>9.1} {om:>9} {op:>9} {ratio:>7} {limit_us:>8.1} {:>7.2}",
                     s.median_us, s.p99_us, s.median_us / limit_us);
             }
         }
+    }
+    if json {
+        println!("{}", serde_json::Value::Object(report));
+        if peer.is_none() {
+            eprintln!("onnxruntime peer skipped");
+        }
+    } else {
+        println!("net 36, 54, 72: random weights, one random frame; 36s: the shipped weights on 16 recorded inputs in turn");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
