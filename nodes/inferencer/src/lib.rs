@@ -10,15 +10,17 @@
 //! - [`reference::forward`]: plain loops in `f64`, the yardstick.
 //! - [`Inferencer`]: the weights laid out at load time for the kernels of one [`Isa`]
 //!   (AVX-512F, AVX2+FMA or portable, detected at run time), every buffer owned, no allocation
-//!   per frame. Conv, ReLU and the 2x2 max pool are fused in one kernel that vectorises over
-//!   pooled positions: each channel's input is stored as four zero-padded parity planes (even
-//!   or odd row and column), so the four conv outputs of a pool window are four plain vector
-//!   loads per tap and the pool is a lane-wise maximum (no shuffles); see `kernels/plan.rs`.
-//!   Blocks with a 3x3 or 5x5 kernel and at least 4 input channels (PRED18's second layer) run
-//!   Winograd's F(2x2, kxk) on the same layout instead: the 2x2 output tile is one pool window,
-//!   and a 5x5 tile costs 36 multiply-adds per channel pair instead of 100
-//!   (`kernels/winograd.rs`). Agreement with [`reference::forward`] is tested on every path
-//!   present at 1e-5 absolute on each probability.
+//!   per frame. Conv, ReLU and the 2x2 max pool are fused, vectorised over output positions:
+//!   each channel's input is stored as zero-padded phase planes (rows and columns modulo 2 or
+//!   4), so every tap of `LANES` windows is one plain vector load (no gathers, no shuffles);
+//!   see `kernels/plan.rs`. Blocks with a 3x3 or 5x5 kernel and one or at least 4 input
+//!   channels (both of PRED18's) run Winograd's F(4x4, kxk): a 4x4 output tile is 2x2 pool
+//!   windows, and a 5x5 tile costs 64 multiply-adds per channel pair instead of 400
+//!   (`kernels/winograd.rs`); others run a direct kernel whose four accumulators per channel
+//!   are a pool window. Fully connected layers run input-major and skip the zero inputs that
+//!   ReLU and pooling leave (half of FC1's on recorded inputs). Agreement with
+//!   [`reference::forward`] is tested on every path present at 1e-5 absolute on each
+//!   probability.
 //! - [`export_onnx`]: the model as ONNX (opset 13) for other tools.
 //! - [`import_jaer_xml`]: jAER's network XML as PRED18 shipped it.
 //!

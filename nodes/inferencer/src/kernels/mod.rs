@@ -53,11 +53,17 @@ unsafe fn forward<S: Simd>(plan: &mut Plan, input: &[f32], out: &mut [f32]) {
 /// Writes a conv layer's pooled outputs to the next layer's input.
 #[inline(always)]
 fn scatter(layer: &ConvPlan, next: &mut [f32]) {
+    let (ss, ds) = (layer.src_ch_stride, layer.dst_ch_stride);
+    assert!(layer.tmp.len() >= layer.cout * ss && next.len() >= layer.cout * ds);
+    assert!(layer.scatter_src.len() == layer.scatter_dst.len());
     for co in 0..layer.cout {
-        let src = &layer.tmp[co * layer.src_ch_stride..];
-        let dst = &mut next[co * layer.dst_ch_stride..(co + 1) * layer.dst_ch_stride];
+        let src = &layer.tmp[co * ss..(co + 1) * ss];
+        let dst = &mut next[co * ds..(co + 1) * ds];
         for (&s, &d) in layer.scatter_src.iter().zip(&layer.scatter_dst) {
-            dst[d as usize] = src[s as usize];
+            // SAFETY: the plan made every source index below `src_ch_stride` and every
+            // destination index below `dst_ch_stride` (checked in `conv_plan`), the lengths of
+            // these channel slices.
+            unsafe { *dst.get_unchecked_mut(d as usize) = *src.get_unchecked(s as usize) };
         }
     }
 }

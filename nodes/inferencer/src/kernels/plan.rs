@@ -325,13 +325,15 @@ impl Plan {
         );
         bufs.push(vec![0.0; arch.outputs()]);
         let side = arch.input_side;
-        let (mut input_src, mut input_dst) = (Vec::new(), Vec::new());
-        for k in 0..side * side {
-            if let Some(d) = layouts[0].target(k / side, k % side) {
-                input_src.push(k as u32);
-                input_dst.push(d as u32);
-            }
-        }
+        // By destination, so the writes go forward through the planes.
+        let mut pairs: Vec<(u32, u32)> = (0..side * side)
+            .filter_map(|k| {
+                let d = layouts[0].target(k / side, k % side)?;
+                Some((d as u32, k as u32))
+            })
+            .collect();
+        pairs.sort_unstable();
+        let (input_dst, input_src): (Vec<u32>, Vec<u32>) = pairs.into_iter().unzip();
         let conv = (0..shapes.len())
             .map(|n| conv_plan(&shapes[n], &layouts[n], layouts.get(n + 1), model, n, g))
             .collect();
@@ -417,6 +419,13 @@ fn conv_plan(
             hq * hq
         }
     };
+    // The scatter reads and writes unchecked: every index inside its channel. Sorted by
+    // destination, so the writes go forward through the next layer's planes.
+    assert!(scatter_src.iter().all(|&i| (i as usize) < src_ch_stride));
+    assert!(scatter_dst.iter().all(|&i| (i as usize) < dst_ch_stride));
+    let mut pairs: Vec<(u32, u32)> = scatter_dst.into_iter().zip(scatter_src).collect();
+    pairs.sort_unstable();
+    let (scatter_dst, scatter_src): (Vec<u32>, Vec<u32>) = pairs.into_iter().unzip();
     ConvPlan {
         cin: s.in_channels,
         cout: s.out_channels,
