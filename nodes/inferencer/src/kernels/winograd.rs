@@ -1,5 +1,5 @@
-//! Winograd's minimal filtering F(4x4, kxk) for conv blocks with many input channels: the 4x4
-//! output tile is exactly 2x2 pool windows, so pooling stays fused.
+//! Winograd's minimal filtering F(4x4, kxk) for 3x3 and 5x5 conv blocks: the 4x4 output tile
+//! is exactly 2x2 pool windows, so pooling stays fused.
 //!
 //! With `n = k + 3` interpolation points (`0, 1, -1, 2, -2, 1/2, -1/2` as many as needed, then
 //! infinity), a tile of `n x n` padded inputs `d` and a kernel `g` give the sixteen outputs
@@ -7,10 +7,12 @@
 //! transposed evaluation of the output, `Bᵀ` the transposed inverse of the `n`-point
 //! evaluation). Per tile and pair of channels that is `n²` multiply-adds instead of `16 k²`
 //! (64 instead of 400 for k = 5, 2.3 times fewer than F(2x2, 5x5)'s 36 per 4 outputs); the
-//! transforms are shared across the channels. The input uses planes modulo 4 (`plan.rs`), one
-//! vector over tile positions `q`, so the tile at `q` reads its `n²` inputs with plain loads.
-//! In f32 the error stays near 1e-6 of the output's scale for 8x8 tiles (measured against f64
-//! direct sums; the agreement tests hold every path to 1e-5 on the probabilities).
+//! input transform is shared by the output channels, the output transform by the input channels
+//! (with one input channel the products fuse into the output transform). The input uses planes
+//! modulo 4 (`plan.rs`), one vector over tile positions `q`, so the tile at `q` reads its `n²`
+//! inputs with plain loads. In f32 the error of an 8x8 tile is a few 1e-6 of the output's scale
+//! (three times F(2x2, 5x5)'s, measured against f64 direct sums over 10 channels); the agreement
+//! tests hold every path to 1e-5 on the probabilities.
 
 use super::plan::{ConvPlan, Kernel, Winograd};
 use super::simd::Simd;
