@@ -53,21 +53,18 @@ pub(crate) struct Layout {
 impl Layout {
     /// The layout of the input of `s` for vectors of `lanes`.
     fn of(s: &ConvShape, lanes: usize) -> Self {
-        let (phase, stride, rows, reach) = if use_winograd(s) {
+        // Windows per row and column, and how far past a window's position its reads reach
+        // inside a plane: one row and one column for a tile of at most 8 (two plane steps of
+        // 4), `k / 2` of each for a pool window's `k + 1` (steps of 2).
+        let (phase, windows, stride, rows, reach) = if use_winograd(s) {
             let tiles = winograd_tiles(s);
-            (4, tiles + 1, tiles + 1, tiles + 2)
+            (4, tiles, tiles + 1, tiles + 1, tiles + 2)
         } else {
             let half = s.kernel / 2;
             let stride = s.pooled_side + half;
-            (2, stride, s.pooled_side + half, half * (stride + 1))
+            (2, s.pooled_side, stride, stride, half * (stride + 1))
         };
-        let positions = if phase == 4 {
-            winograd_tiles(s)
-        } else {
-            s.pooled_side
-        };
-        let qmax = round_up(positions * stride, lanes);
-        // Reads reach `reach` floats past the last position (a window's offsets into the plane).
+        let qmax = round_up(windows * stride, lanes);
         let plane = round_up((rows * stride).max(qmax + reach), ALIGN);
         Self {
             padding: s.padding,
