@@ -100,7 +100,7 @@ unsafe fn fc_layer<S: Simd>(layer: &mut FcPlan, x: &[f32], out: &mut [f32]) {
     let padded = layer.out.len();
     assert!(layer.bias.len() == padded && layer.weights.len() >= n * padded);
     for &(row0, nv) in &layer.chunks {
-        assert!(row0 + nv * S::LANES <= padded);
+        assert!(row0 + nv * S::LANES <= padded && (1..=plan::FC_CHUNK_VECTORS).contains(&nv));
         // SAFETY: the chunk's `n * nv * LANES` weights start at `row0 * n` (the plan's layout,
         // sizes asserted), every index in `nonzero` is below `n`, and `out` holds the chunk.
         unsafe {
