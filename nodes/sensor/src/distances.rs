@@ -18,7 +18,9 @@
 //! assert_eq!(d.at(1500), None); // no label at that time
 //! ```
 
-use std::io::{self, BufRead, BufReader, Read, Write};
+use std::io::{self, BufReader, Read, Write};
+
+use crate::io::{read_bounded_line, BoundedLine};
 
 /// First line of a distances file.
 pub const MAGIC: &str = "#!PredatorDistances-1";
@@ -94,19 +96,13 @@ pub fn parse_distances<R: Read>(reader: R) -> Result<Distances, DistanceError> {
     let mut reader = BufReader::new(reader);
     let mut rows = Vec::new();
     let mut buf = Vec::new();
-    let mut line = 0;
-    loop {
-        line += 1;
-        buf.clear();
-        let n = (&mut reader)
-            .take(MAX_LINE as u64 + 1)
-            .read_until(b'\n', &mut buf)
-            .map_err(|source| DistanceError::Io { line, source })?;
-        if n == 0 {
-            break;
-        }
-        if buf.len() > MAX_LINE && buf.last() != Some(&b'\n') {
-            return Err(DistanceError::LineTooLong { line });
+    for line in 1.. {
+        match read_bounded_line(&mut reader, &mut buf, MAX_LINE)
+            .map_err(|source| DistanceError::Io { line, source })?
+        {
+            BoundedLine::End => break,
+            BoundedLine::TooLong => return Err(DistanceError::LineTooLong { line }),
+            BoundedLine::Text => {}
         }
         let text = buf.trim_ascii();
         if text.is_empty() || text.starts_with(b"#") {

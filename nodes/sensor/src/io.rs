@@ -1,6 +1,6 @@
 //! Small reading helpers that tell how much was there instead of failing on a short read.
 
-use std::io::{self, ErrorKind, Read};
+use std::io::{self, BufRead, ErrorKind, Read};
 
 /// Reads until `buf` is full or the input ends; returns how many bytes were read.
 pub(crate) fn read_full<R: Read + ?Sized>(input: &mut R, buf: &mut [u8]) -> io::Result<usize> {
@@ -15,6 +15,35 @@ pub(crate) fn read_full<R: Read + ?Sized>(input: &mut R, buf: &mut [u8]) -> io::
         }
     }
     Ok(filled)
+}
+
+/// What [`read_bounded_line`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum BoundedLine {
+    /// The input ended: no more lines.
+    End,
+    /// A line (in the buffer, with its `\n` if it had one).
+    Text,
+    /// A line longer than the limit (its first `limit + 1` bytes in the buffer).
+    TooLong,
+}
+
+/// Reads the next line of a text file into `buf` (cleared first), never more than `limit`
+/// bytes before its `\n`, so a file without line ends cannot take all memory.
+pub(crate) fn read_bounded_line<R: BufRead>(
+    input: &mut R,
+    buf: &mut Vec<u8>,
+    limit: usize,
+) -> io::Result<BoundedLine> {
+    buf.clear();
+    let n = input.take(limit as u64 + 1).read_until(b'\n', buf)?;
+    Ok(if n == 0 {
+        BoundedLine::End
+    } else if n > limit && buf.last() != Some(&b'\n') {
+        BoundedLine::TooLong
+    } else {
+        BoundedLine::Text
+    })
 }
 
 /// Bytes [`read_reusing`] reads before it trusts a claimed size further than memory it holds.

@@ -31,7 +31,9 @@
 //! assert_eq!(parse_labels(&out[..]).unwrap().labels(), labels.labels());
 //! ```
 
-use std::io::{self, BufRead, BufReader, Read, Write};
+use std::io::{self, BufReader, Read, Write};
+
+use crate::io::{read_bounded_line, BoundedLine};
 
 /// jAER's default `targetRadius`: missing sizes are twice this.
 pub const DEFAULT_TARGET_RADIUS: i32 = 10;
@@ -280,20 +282,17 @@ pub fn parse_labels_with<R: Read>(reader: R, options: &LabelOptions) -> Result<L
     let mut version = None;
     let mut buf = Vec::new();
     for line in 1.. {
-        buf.clear();
-        let limit = MAX_LABEL_LINE as u64 + 1;
-        let n = (&mut reader)
-            .take(limit)
-            .read_until(b'\n', &mut buf)
-            .map_err(|source| LabelError::Io { line, source })?;
-        if n == 0 {
-            break;
-        }
-        if buf.last() != Some(&b'\n') && n as u64 == limit {
-            return Err(LabelError::LineTooLong {
-                line,
-                limit: MAX_LABEL_LINE,
-            });
+        match read_bounded_line(&mut reader, &mut buf, MAX_LABEL_LINE)
+            .map_err(|source| LabelError::Io { line, source })?
+        {
+            BoundedLine::End => break,
+            BoundedLine::TooLong => {
+                return Err(LabelError::LineTooLong {
+                    line,
+                    limit: MAX_LABEL_LINE,
+                })
+            }
+            BoundedLine::Text => {}
         }
         let text = buf.trim_ascii();
         if text.is_empty() {
