@@ -540,24 +540,25 @@ mod tests {
     }
 
     #[test]
-    fn every_input_pixel_a_kernel_reads_lands_where_it_reads_it() {
-        for arch in [Arch::pred18(36), Arch::pred18(54)] {
+    fn every_input_pixel_has_its_own_place_inside_its_channel() {
+        // PRED18 (Winograd blocks) and a 7x7 first block (the spatial kernel's layout).
+        let mut wide = Arch::pred18(54);
+        wide.conv[0].kernel = 7;
+        wide.conv[0].padding = 3;
+        for arch in [Arch::pred18(36), Arch::pred18(54), Arch::pred18(72), wide] {
             for s in arch.conv_shapes() {
                 let l = Layout::of(&s, 8);
-                let k = s.kernel;
-                for (y, x) in [(0, 0), (s.in_side - 1, s.in_side - 1), (3, s.in_side / 2)] {
-                    let (r, c) = (y + s.padding, x + s.padding);
-                    // The window at position `q` reads padded `(phase * a + u, phase * b + v)`
-                    // at `q + row_off(u) + col_off(v)`; find the window whose read is `(r, c)`.
-                    let (win, span) = if l.phase == 4 { (4, k + 3) } else { (2, k + 1) };
-                    let (a, b) = (
-                        r.saturating_sub(span - 1).div_ceil(win),
-                        c.saturating_sub(span - 1).div_ceil(win),
-                    );
-                    let (u, v) = (r - win * a, c - win * b);
-                    let read = a * l.stride + b + l.row_off(u) + l.col_off(v);
-                    assert_eq!(l.target(y, x), Some(read), "{s:?} ({y}, {x})");
-                    assert!(read < l.ci_stride());
+                let mut seen = std::collections::HashSet::new();
+                for y in 0..s.in_side {
+                    for x in 0..s.in_side {
+                        // The kernels read padded `(y + p, x + p)` at `row_off + col_off`.
+                        let at = l.target(y, x);
+                        let (r, c) = (y + s.padding, x + s.padding);
+                        assert_eq!(at, Some(l.row_off(r) + l.col_off(c)), "{s:?} ({y}, {x})");
+                        let at = at.unwrap_or(usize::MAX);
+                        assert!(at < l.ci_stride(), "{s:?} ({y}, {x}): {at}");
+                        assert!(seen.insert(at), "{s:?} ({y}, {x}) shares {at}");
+                    }
                 }
             }
         }

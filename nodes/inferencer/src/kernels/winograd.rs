@@ -18,10 +18,10 @@ use super::plan::{ConvPlan, Kernel, Winograd};
 use super::simd::Simd;
 
 /// Output tile side.
-pub(crate) const M: usize = 4;
+const M: usize = 4;
 
 /// Largest tile side supported (`k = 5`).
-pub(crate) const MAX_N: usize = 8;
+const MAX_N: usize = 8;
 
 /// The interpolation points, in order, before infinity.
 const POINTS: [f64; MAX_N - 1] = [0.0, 1.0, -1.0, 2.0, -2.0, 0.5, -0.5];
