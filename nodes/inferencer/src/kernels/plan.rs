@@ -147,7 +147,7 @@ pub(crate) struct Winograd {
     pub masks: Vec<f32>,
     /// Transformed inputs of up to two position vectors, `[xi][ci][2][lanes]`.
     pub vbuf: Vec<f32>,
-    /// Element-wise products, `[co][xi][2][lanes]`.
+    /// Element-wise products of one block of output channels, `[co][xi][2][lanes]`.
     pub mbuf: Vec<f32>,
 }
 
@@ -248,7 +248,7 @@ fn winograd(s: &ConvShape, weight: &[f32], l: &Layout, lanes: usize) -> Winograd
         u,
         masks,
         vbuf: vec![0.0; 2 * cin * n * n * lanes],
-        mbuf: vec![0.0; 2 * cout * n * n * lanes],
+        mbuf: vec![0.0; 2 * cout.min(super::winograd::MAX_BLOCK) * n * n * lanes],
     }
 }
 

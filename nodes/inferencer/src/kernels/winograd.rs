@@ -20,6 +20,10 @@ use super::simd::Simd;
 /// Output tile side.
 const M: usize = 4;
 
+/// Most output channels of one block of products (the register accumulators of `Products`;
+/// the products buffer holds one block).
+pub(super) const MAX_BLOCK: usize = 8;
+
 /// Largest tile side supported (`k = 5`).
 const MAX_N: usize = 8;
 
@@ -242,7 +246,7 @@ unsafe fn layer_n<S: Simd, const N: usize>(layer: &mut ConvPlan, input: &[f32]) 
     assert!(w.n == N && *k + M - 1 == N && w.off.len() == nn);
     assert!(input.len() >= cin * *ci_stride && qmax.is_multiple_of(l));
     assert!(w.off.iter().all(|&o| o as usize + qmax <= *ci_stride));
-    assert!(w.vbuf.len() >= 2 * cin * nn * l && w.mbuf.len() >= 2 * cout * nn * l);
+    assert!(w.vbuf.len() >= 2 * cin * nn * l && w.mbuf.len() >= 2 * cout.min(MAX_BLOCK) * nn * l);
     assert!(w.u.len() >= nn * cin * cout && tmp.len() >= cout * 4 * qmax);
     assert!(w.masks.is_empty() || w.masks.len() >= 16 * qmax);
     assert!(bias.len() >= cout);
@@ -296,7 +300,7 @@ impl Tile<'_> {
         let (l, nn) = (S::LANES, N * N);
         // SAFETY (whole body): reads stay in the input planes (offsets `off[t] + q + Q * LANES
         // <= qmax + off[t] <= ci_stride`, asserted), `vbuf` holds `cin * n² * 2 * LANES`,
-        // `mbuf` `cout * n² * 2 * LANES`, `u` `n² * cin * cout`, `tmp` `cout * 4 * qmax`, masks
+        // `mbuf` `min(cout, MAX_BLOCK) * n² * 2 * LANES`, `u` `n² * cin * cout`, `tmp` `cout * 4 * qmax`, masks
         // `16 * qmax` when present.
         unsafe {
             let vb = w.vbuf.as_mut_ptr();
@@ -329,12 +333,9 @@ impl Tile<'_> {
             if self.cin == 1 {
                 // One input channel: each product is one multiply, done where the output
                 // transform reads it (no products buffer).
-                self.outputs::<S, N, Q, true>(w, tmp, q);
+                self.outputs::<S, N, Q, true>(w, tmp, q, 0..self.cout);
                 return;
             }
-            // The products, one transformed position `xi` at a time for every output channel:
-            // its inputs and kernels stay in L1 while all channels use them.
-            let block = if Q == 2 { 5 } else { 8 };
             let p = Products {
                 u: w.u.as_ptr(),
                 v: vb,
@@ -342,10 +343,15 @@ impl Tile<'_> {
                 cin: self.cin,
                 cout: self.cout,
             };
-            for xi in 0..nn {
-                let mut co = 0;
-                while co < self.cout {
-                    let nb = (self.cout - co).min(block);
+            // Output channels in blocks of at most `MAX_BLOCK`: the products of one block at
+            // every position `xi` (its inputs and kernels stay in L1 while the block's channels
+            // use them), then its output transforms, so the products buffer holds one block
+            // and stays in L1 (all 20 channels of PRED18's second conv did not: 2% slower warm).
+            let block = if Q == 2 { 5 } else { MAX_BLOCK };
+            let mut co = 0;
+            while co < self.cout {
+                let nb = (self.cout - co).min(block);
+                for xi in 0..nn {
                     match nb {
                         1 => p.run::<S, N, Q, 1>(xi, co),
                         2 => p.run::<S, N, Q, 2>(xi, co),
@@ -356,10 +362,10 @@ impl Tile<'_> {
                         7 => p.run::<S, N, Q, 7>(xi, co),
                         _ => p.run::<S, N, Q, 8>(xi, co),
                     }
-                    co += nb;
                 }
+                self.outputs::<S, N, Q, false>(w, tmp, q, co..co + nb);
+                co += nb;
             }
-            self.outputs::<S, N, Q, false>(w, tmp, q);
         }
     }
 
@@ -376,16 +382,20 @@ impl Tile<'_> {
         w: &Winograd,
         tmp: &mut [f32],
         q: usize,
+        channels: std::ops::Range<usize>,
     ) {
         let (l, nn) = (S::LANES, N * N);
-        // SAFETY: as `run`: `mbuf` holds `cout * n² * Q * LANES`, `vbuf` `n² * cin * Q *
+        // SAFETY: as `run`: `mbuf` holds `channels.len() * n² * Q * LANES`, `vbuf` `n² * cin * Q *
         // LANES`, `u` `n² * cin * cout`, `tmp` `cout * 4 * qmax`, masks `16 * qmax`.
         unsafe {
-            for co in 0..self.cout {
+            for co in channels.clone() {
                 let bias = S::splat(self.bias[co]);
                 for qv in 0..Q {
                     let qq = q + qv * l;
-                    let m = w.mbuf.as_ptr().add(co * nn * Q * l + qv * l);
+                    let m = w
+                        .mbuf
+                        .as_ptr()
+                        .add((co - channels.start) * nn * Q * l + qv * l);
                     let v = w.vbuf.as_ptr().add(qv * l);
                     let u = w.u.as_ptr().add(co);
                     // Z = Aᵀ M (4 x N), one column of M at a time; Y = Z A (4 x 4).
@@ -430,7 +440,9 @@ impl Tile<'_> {
     }
 }
 
-/// The element-wise products: `M[co][xi][qv] = sum over ci of U[xi][ci][co] * V[xi][ci][qv]`.
+/// The element-wise products of a block of channels from `co`: `M[co - block start][xi][qv] =
+/// sum over ci of U[xi][ci][co] * V[xi][ci][qv]`.
+#[derive(Clone, Copy)]
 struct Products {
     u: *const f32,
     v: *const f32,
@@ -443,7 +455,7 @@ impl Products {
     /// The products at position `xi` for the `NB` channels from `co` and `Q` position vectors.
     ///
     /// # Safety
-    /// `v` holds `N² * cin * Q * LANES`, `m` room for `cout * N² * Q * LANES`, `u`
+    /// `v` holds `N² * cin * Q * LANES`, `m` room for `NB * N² * Q * LANES`, `u`
     /// `N² * cin * cout`; `xi < N²` and `co + NB <= cout`.
     #[inline(always)]
     unsafe fn run<S: Simd, const N: usize, const Q: usize, const NB: usize>(
@@ -472,7 +484,7 @@ impl Products {
             }
             for (c, acc) in acc.iter().enumerate() {
                 for (qv, a) in acc.iter().enumerate() {
-                    S::store(self.m.add((((co + c) * nn + xi) * Q + qv) * l), *a);
+                    S::store(self.m.add(((c * nn + xi) * Q + qv) * l), *a);
                 }
             }
         }
