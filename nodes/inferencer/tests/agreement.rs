@@ -61,6 +61,27 @@ fn shapes() -> Vec<(&'static str, Arch)> {
             },
         ),
         (
+            // Winograd planes without the spare column (see plan.rs): the second block's 36
+            // tiles in whole vectors; the third's last tile has four pool windows, some
+            // outputs past its odd conv side (11), and is computed directly.
+            "compact planes, tail tile of four windows, odd conv side 11",
+            Arch {
+                input_side: 54,
+                conv: vec![conv(6, 7, 0), conv(8, 3, 0), conv(12, 3, 1)],
+                fc: fc(&[10]),
+            },
+        ),
+        (
+            // Both blocks compact with one tail tile: the one-channel block too, and a 5x5 one
+            // on an odd conv side (17).
+            "compact planes, one channel and 5x5, odd conv side 17",
+            Arch {
+                input_side: 36,
+                conv: vec![conv(10, 3, 0), conv(20, 5, 2)],
+                fc: fc(&[10]),
+            },
+        ),
+        (
             "FC 260: more outputs than one pass keeps in registers",
             Arch {
                 input_side: 36,

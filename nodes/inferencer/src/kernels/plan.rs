@@ -15,7 +15,11 @@
 //!   dropped.
 //! - The Winograd kernel uses planes modulo 4 (`p = 4`): its windows are 4x4 output tiles (2x2
 //!   pool windows), `q = I * stride + J` for tile `(I, J)`, and its `(k + 3)²` inputs lie at most
-//!   one row and one column of a plane past `q`, so the row stride is `tiles + 1`.
+//!   one row and one column of a plane past `q`, so the row stride is `tiles + 1`; or `tiles`
+//!   where the column past the tiles holds only padding that reads the same as the next row's
+//!   first column (see `winograd_compact`). A compact layout leaves no gaps between tile
+//!   positions, so a last vector that would hold one or two tiles is not run: those tiles'
+//!   pool windows are computed directly (`Winograd::tail`).
 //!
 //! Odd conv sides follow Caffe's ceil rounding: the last window holds one row or column, and
 //! the missing outputs are masked out of the maximum.
@@ -58,7 +62,12 @@ impl Layout {
         // 4), `k / 2` of each for a pool window's `k + 1` (steps of 2).
         let (phase, windows, stride, rows, reach) = if use_winograd(s) {
             let tiles = winograd_tiles(s);
-            (4, tiles, tiles + 1, tiles + 1, tiles + 2)
+            let stride = if winograd_compact(s) {
+                tiles
+            } else {
+                tiles + 1
+            };
+            (4, tiles, stride, tiles + 1, stride + 1)
         } else {
             let half = s.kernel / 2;
             let stride = s.pooled_side + half;
@@ -135,8 +144,17 @@ pub(crate) struct Spatial {
 pub(crate) struct Winograd {
     /// Tile side, `k + 3`.
     pub n: usize,
-    /// Tile positions computed per output channel (a multiple of the lanes).
+    /// Tile positions per output channel in `tmp` (a multiple of the lanes).
     pub qmax: usize,
+    /// Tile positions the vector kernel computes (a multiple of the lanes, at most `qmax`);
+    /// the tiles from `qvec` on are `tail`'s.
+    pub qvec: usize,
+    /// The pool windows of the tiles past `qvec`, computed directly.
+    pub tail: Vec<TailWindow>,
+    /// Offsets in a channel of each tail window's `(k + 1)²` inputs, `[window][r][c]`.
+    pub tail_patch: Vec<u32>,
+    /// The kernels for the tail, `[ci][ky][kx][co]`, the channels padded to the lanes.
+    pub tail_weights: Vec<f32>,
     /// Offset in a channel of tile input `(u, v)` from the tile's position, `[u][v]`.
     pub off: Vec<u32>,
     /// Transformed kernels `G g Gᵀ`, `[xi][ci][co]`.
@@ -149,6 +167,16 @@ pub(crate) struct Winograd {
     pub vbuf: Vec<f32>,
     /// Element-wise products of one block of output channels, `[co][xi][2][lanes]`.
     pub mbuf: Vec<f32>,
+}
+
+/// One pool window of a tile the vector kernel leaves out.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TailWindow {
+    /// Its place in `tmp` for channel 0: `window * qmax + q`.
+    pub at: usize,
+    /// Which of its four conv outputs exist (`[dy * 2 + dx]`; past an odd conv side they do
+    /// not).
+    pub outputs: [bool; 4],
 }
 
 /// How one conv block runs.
@@ -192,6 +220,18 @@ pub(crate) struct ConvPlan {
 /// output transform) or enough to share the transforms.
 pub(crate) fn use_winograd(s: &ConvShape) -> bool {
     (s.kernel == 3 || s.kernel == 5) && (s.in_channels == 1 || s.in_channels >= 4)
+}
+
+/// Whether the planes of block `s` can go without the spare column past the tiles (row stride
+/// `tiles` instead of `tiles + 1`). A tile of the last column reads one plane column past the
+/// tiles, padded columns `4 tiles` and on, whose place is then the next plane row's first,
+/// padded columns `0..4`. Exact when every such column an existing output reads (up to
+/// `in_side + 2 padding - 1`) is right padding and lands on left padding: both zero, so
+/// `4 tiles >= in_side + padding`. PRED18's second block (18 inputs, padding 2, 5 tiles) is one;
+/// its 25 tiles then take three vectors of 8 and one tail tile instead of 30 positions in four
+/// vectors.
+fn winograd_compact(s: &ConvShape) -> bool {
+    4 * winograd_tiles(s) >= s.in_side + s.padding
 }
 
 /// Winograd tiles per side of block `s`: each 4x4 tile is 2x2 pool windows.
@@ -241,9 +281,59 @@ fn winograd(s: &ConvShape, weight: &[f32], l: &Layout, lanes: usize) -> Winograd
             }
         }
     }
+    // Tile positions run `0..tiles * stride` (the last is `(tiles - 1) * (stride + 1)`); a
+    // compact layout has no gaps, so a short last vector (at most a quarter of the lanes) is
+    // cheaper as direct windows than as a mostly empty vector.
+    let tiles = winograd_tiles(s);
+    let positions = tiles * l.stride;
+    let short = positions % lanes;
+    let qvec = if l.stride == tiles && short > 0 && short <= lanes / 4 {
+        positions - short
+    } else {
+        qmax
+    };
+    let (mut tail, mut tail_patch) = (Vec::new(), Vec::new());
+    for q in qvec..positions.min(qmax) {
+        let (ti, tj) = (q / l.stride, q % l.stride);
+        for win in 0..4 {
+            let (pi, pj) = (2 * ti + win / 2, 2 * tj + win % 2);
+            if pi >= s.pooled_side || pj >= s.pooled_side {
+                continue;
+            }
+            let outputs = std::array::from_fn(|o| {
+                2 * pi + o / 2 < s.conv_side && 2 * pj + o % 2 < s.conv_side
+            });
+            tail.push(TailWindow {
+                at: win * qmax + q,
+                outputs,
+            });
+            for r in 0..=k {
+                for c in 0..=k {
+                    tail_patch.push((l.row_off(2 * pi + r) + l.col_off(2 * pj + c)) as u32);
+                }
+            }
+        }
+    }
+    let cpad = round_up(cout, lanes);
+    let mut tail_weights = Vec::new();
+    if !tail.is_empty() {
+        tail_weights = vec![0.0; cin * k * k * cpad];
+        for co in 0..cout {
+            for ci in 0..cin {
+                for t in 0..k * k {
+                    tail_weights[(ci * k * k + t) * cpad + co] =
+                        weight[(co * cin + ci) * k * k + t];
+                }
+            }
+        }
+    }
     Winograd {
         n,
         qmax,
+        qvec,
+        tail,
+        tail_patch,
+        tail_weights,
         off,
         u,
         masks,
@@ -537,6 +627,79 @@ mod tests {
         wide.conv[0].kernel = 7;
         wide.conv[0].padding = 3;
         assert!(!use_winograd(&wide.conv_shapes()[0]));
+    }
+
+    #[test]
+    fn pred18s_second_block_drops_the_spare_column_and_computes_its_last_tile_directly() {
+        let shapes = Arch::pred18(36).conv_shapes();
+        // The first block's column past its 9 tiles holds data (padded 36..40, data to 37).
+        assert!(!winograd_compact(&shapes[0]));
+        assert_eq!(Layout::of(&shapes[0], 8).stride, 10);
+        let s = shapes[1];
+        assert!(winograd_compact(&s));
+        let weight = vec![0.0; s.out_channels * s.in_channels * s.kernel * s.kernel];
+        let l = Layout::of(&s, 8);
+        assert_eq!((l.stride, l.qmax), (5, 32));
+        // 25 tiles: three vectors of 8 and tile 24, whose one kept pool window is (8, 8).
+        let w = winograd(&s, &weight, &l, 8);
+        assert_eq!((w.qvec, w.tail.len()), (24, 1));
+        assert_eq!((w.tail[0].at, w.tail[0].outputs), (24, [true; 4]));
+        // 16 lanes: 25 tiles are 16 and 9, too many for the tail: two vectors.
+        let w = winograd(&s, &weight, &Layout::of(&s, 16), 16);
+        assert_eq!((w.qvec, w.tail.len()), (32, 0));
+    }
+
+    #[test]
+    fn a_compact_layout_reads_zero_wherever_an_output_reads_padding() {
+        // PRED18 and the agreement tests' compact shapes: every tap of every existing output
+        // reads its pixel's own place, or, on padding, a place no pixel is written to.
+        let arch = |input_side, conv: Vec<(usize, usize, usize)>| Arch {
+            input_side,
+            conv: conv
+                .into_iter()
+                .map(|(out_channels, kernel, padding)| crate::arch::ConvSpec {
+                    out_channels,
+                    kernel,
+                    padding,
+                })
+                .collect(),
+            fc: vec![crate::arch::FcSpec { out_features: 10 }],
+        };
+        let mut compact = 0;
+        for arch in [
+            Arch::pred18(36),
+            arch(54, vec![(6, 7, 0), (8, 3, 0), (12, 3, 1)]),
+            arch(36, vec![(10, 3, 0), (20, 5, 2)]),
+        ] {
+            for s in arch.conv_shapes() {
+                if !use_winograd(&s) || !winograd_compact(&s) {
+                    continue;
+                }
+                compact += 1;
+                let l = Layout::of(&s, 8);
+                let (p, side) = (s.padding, s.in_side);
+                let written: std::collections::HashSet<usize> = (0..side * side)
+                    .filter_map(|i| l.target(i / side, i % side))
+                    .collect();
+                for y in 0..s.conv_side {
+                    for x in 0..s.conv_side {
+                        for ky in 0..s.kernel {
+                            for kx in 0..s.kernel {
+                                let (r, c) = (y + ky, x + kx);
+                                let at = l.row_off(r) + l.col_off(c);
+                                let data = (p..p + side).contains(&r) && (p..p + side).contains(&c);
+                                if data {
+                                    assert_eq!(Some(at), l.target(r - p, c - p), "{s:?}");
+                                } else {
+                                    assert!(!written.contains(&at), "{s:?} ({r}, {c}): {at}");
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(compact, 5);
     }
 
     #[test]

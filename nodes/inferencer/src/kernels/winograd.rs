@@ -260,15 +260,153 @@ unsafe fn layer_n<S: Simd, const N: usize>(layer: &mut ConvPlan, input: &[f32]) 
         off,
         bias,
     };
+    let qvec = w.qvec;
+    assert!(qvec <= qmax && qvec.is_multiple_of(l));
     let mut q = 0;
-    while q + 2 * l <= qmax {
-        // SAFETY: `q + 2 * LANES <= qmax` and the buffers are sized as asserted above.
+    while q + 2 * l <= qvec {
+        // SAFETY: `q + 2 * LANES <= qvec <= qmax` and the buffers are sized as asserted above.
         unsafe { t.run::<S, N, 2>(w, tmp, q) };
         q += 2 * l;
     }
-    if q < qmax {
+    if q < qvec {
         // SAFETY: as above, for the last vector.
         unsafe { t.run::<S, N, 1>(w, tmp, q) };
+    }
+    if !w.tail.is_empty() {
+        // SAFETY: the buffers are checked inside; the caller guarantees `S`'s set.
+        unsafe { tail::<S>(w, input, *ci_stride, cin, cout, *k, bias, tmp) };
+    }
+}
+
+/// The pool windows of the tiles the vector kernel leaves out, by direct convolution with the
+/// output channels in the lanes, two vectors of channels at a time: each tap's four input
+/// pixels (one per output of the window) are broadcast once for both.
+///
+/// # Safety
+/// The CPU has `S`'s set.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)] // The conv block's parts, borrowed apart from its Winograd.
+unsafe fn tail<S: Simd>(
+    w: &Winograd,
+    input: &[f32],
+    ci_stride: usize,
+    cin: usize,
+    cout: usize,
+    k: usize,
+    bias: &[f32],
+    tmp: &mut [f32],
+) {
+    let l = S::LANES;
+    let cpad = cout.div_ceil(l) * l;
+    let patch_len = (k + 1) * (k + 1);
+    assert!(w.tail_weights.len() >= cin * k * k * cpad && bias.len() >= cout);
+    assert!(w.tail_patch.len() >= w.tail.len() * patch_len && input.len() >= cin * ci_stride);
+    assert!(w.tail_patch.iter().all(|&o| (o as usize) < ci_stride));
+    assert!(w
+        .tail
+        .iter()
+        .all(|t| t.at + (cout - 1) * 4 * w.qmax < tmp.len()));
+    let d = Direct {
+        input: input.as_ptr(),
+        ci_stride,
+        cin,
+        k,
+        cpad,
+        weights: w.tail_weights.as_ptr(),
+    };
+    for (n, window) in w.tail.iter().enumerate() {
+        let patch = &w.tail_patch[n * patch_len..(n + 1) * patch_len];
+        let mut cv = 0;
+        while cv < cpad {
+            let mut top = [[f32::NEG_INFINITY; 16]; 2];
+            // SAFETY: as asserted above: the patch inside a channel, `cv + 2 * LANES <= cpad`
+            // (or one vector), the CPU has `S`'s set.
+            let nv = if cv + 2 * l <= cpad {
+                unsafe { d.window::<S, 2>(patch, cv, window.outputs, &mut top) };
+                2
+            } else {
+                unsafe { d.window::<S, 1>(patch, cv, window.outputs, &mut top) };
+                1
+            };
+            for (v, top) in top[..nv].iter().enumerate() {
+                for (lane, &t) in top[..l].iter().enumerate() {
+                    let co = cv + v * l + lane;
+                    if co < cout {
+                        tmp[co * 4 * w.qmax + window.at] = (t + bias[co]).max(0.0);
+                    }
+                }
+            }
+            cv += nv * l;
+        }
+    }
+}
+
+/// A conv block's input and the tail's kernels.
+struct Direct {
+    input: *const f32,
+    ci_stride: usize,
+    cin: usize,
+    k: usize,
+    /// Output channels padded to the lanes.
+    cpad: usize,
+    /// `[ci][ky][kx][cpad]`.
+    weights: *const f32,
+}
+
+impl Direct {
+    /// The maximum over the existing `outputs` of one pool window (inputs at `patch`) for the
+    /// `NV` channel vectors from `cv`, into `top` (before bias and ReLU).
+    ///
+    /// # Safety
+    /// `patch` holds `(k + 1)²` offsets inside a channel, `cv + NV * LANES <= cpad`, the CPU
+    /// has `S`'s set.
+    #[inline(always)]
+    unsafe fn window<S: Simd, const NV: usize>(
+        &self,
+        patch: &[u32],
+        cv: usize,
+        outputs: [bool; 4],
+        top: &mut [[f32; 16]; 2],
+    ) {
+        let (l, k, side) = (S::LANES, self.k, self.k + 1);
+        let mut acc = [[S::zero(); 4]; NV];
+        // SAFETY: see the contract; `ci < cin` stays inside the input, the weights hold
+        // `cin * k² * cpad`.
+        unsafe {
+            for ci in 0..self.cin {
+                let x = self.input.add(ci * self.ci_stride);
+                let wc = self.weights.add(ci * k * k * self.cpad + cv);
+                for ky in 0..k {
+                    for kx in 0..k {
+                        let at = ky * side + kx;
+                        let xs = [
+                            S::splat(*x.add(*patch.get_unchecked(at) as usize)),
+                            S::splat(*x.add(*patch.get_unchecked(at + 1) as usize)),
+                            S::splat(*x.add(*patch.get_unchecked(at + side) as usize)),
+                            S::splat(*x.add(*patch.get_unchecked(at + side + 1) as usize)),
+                        ];
+                        let wt = wc.add((ky * k + kx) * self.cpad);
+                        for (v, acc) in acc.iter_mut().enumerate() {
+                            let wv = S::load(wt.add(v * l));
+                            for (a, &xv) in acc.iter_mut().zip(&xs) {
+                                *a = S::fma(wv, xv, *a);
+                            }
+                        }
+                    }
+                }
+            }
+            for (v, acc) in acc.iter().enumerate() {
+                for (o, a) in acc.iter().enumerate() {
+                    if outputs[o] {
+                        let mut lanes = [0.0f32; 16];
+                        S::store(lanes.as_mut_ptr(), *a);
+                        for (t, x) in top[v].iter_mut().zip(&lanes[..l]) {
+                            *t = t.max(*x);
+                        }
+                    }
+                }
+            }
+        }
     }
 }
 
