@@ -59,6 +59,36 @@ fn scatter(layer: &ConvPlan, next: &mut [f32]) {
     for co in 0..layer.cout {
         let src = &layer.tmp[co * ss..(co + 1) * ss];
         let dst = &mut next[co * ds..(co + 1) * ds];
+        // Plain arrays: compiled with the kernels' instruction set, the element moves below
+        // become one load, two shuffles and two stores (or the reverse) per row.
+        for &[s, e, o] in &layer.scatter_split {
+            let (s, e, o) = (s as usize, e as usize, o as usize);
+            // SAFETY: the plan keeps `s + 8` inside `src_ch_stride` and `e + 4`, `o + 4`
+            // inside `dst_ch_stride` (asserted in `conv_plan`), the lengths of these slices.
+            unsafe {
+                let v = src.as_ptr().add(s).cast::<[f32; 8]>().read_unaligned();
+                let d = dst.as_mut_ptr();
+                d.add(e)
+                    .cast::<[f32; 4]>()
+                    .write_unaligned([v[0], v[2], v[4], v[6]]);
+                d.add(o)
+                    .cast::<[f32; 4]>()
+                    .write_unaligned([v[1], v[3], v[5], v[7]]);
+            }
+        }
+        for &[d, e, o] in &layer.scatter_merge {
+            let (d, e, o) = (d as usize, e as usize, o as usize);
+            // SAFETY: as above, with the roles of the two slices swapped.
+            unsafe {
+                let ev = src.as_ptr().add(e).cast::<[f32; 4]>().read_unaligned();
+                let od = src.as_ptr().add(o).cast::<[f32; 4]>().read_unaligned();
+                let v = [ev[0], od[0], ev[1], od[1], ev[2], od[2], ev[3], od[3]];
+                dst.as_mut_ptr()
+                    .add(d)
+                    .cast::<[f32; 8]>()
+                    .write_unaligned(v);
+            }
+        }
         for (&s, &d) in layer.scatter_src.iter().zip(&layer.scatter_dst) {
             // SAFETY: the plan made every source index below `src_ch_stride` and every
             // destination index below `dst_ch_stride` (checked in `conv_plan`), the lengths of

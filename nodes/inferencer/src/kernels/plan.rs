@@ -205,11 +205,18 @@ pub(crate) struct ConvPlan {
     pub bias: Vec<f32>,
     /// Pooled outputs before scattering.
     pub tmp: Vec<f32>,
-    /// Per valid pooled position: its index in `tmp` (channel 0).
+    /// Eight consecutive floats of `tmp` whose even and odd elements land on two runs of four
+    /// in the next layer's input: `[src, dst of the evens, dst of the odds]` (channel 0).
+    pub scatter_split: Vec<[u32; 3]>,
+    /// Eight consecutive floats of the next layer's input whose even and odd elements come from
+    /// two runs of four in `tmp`: `[dst, src of the evens, src of the odds]` (channel 0).
+    pub scatter_merge: Vec<[u32; 3]>,
+    /// Per valid pooled position no row above covers: its index in `tmp` (channel 0).
     pub scatter_src: Vec<u32>,
     /// Floats between channels in `tmp`.
     pub src_ch_stride: usize,
-    /// Per valid pooled position: its index in the next layer's input (channel 0).
+    /// Per valid pooled position no row above covers: its index in the next layer's input
+    /// (channel 0).
     pub scatter_dst: Vec<u32>,
     /// Floats per channel in the next layer's input.
     pub dst_ch_stride: usize,
@@ -457,6 +464,54 @@ fn split(count: usize, max: usize) -> Vec<usize> {
 }
 
 /// Lays out conv block `n`.
+/// Eight moves of a scatter: `[start of the consecutive side, start of the evens' run, start
+/// of the odds' run]`.
+type ScatterRow = [u32; 3];
+
+/// Groups a scatter's `(src, dst)` pairs into rows of eight the scatter moves with vector
+/// shuffles, for the two patterns the layouts make: a pooled row of one window in `tmp` is
+/// consecutive, and in the next block's planes modulo 4 its even and odd columns fall on two
+/// planes (`split`); a pooled row of the FC input is consecutive and its even and odd columns
+/// come from two windows of `tmp` (`merge`). Returns the split rows, the merge rows and the
+/// pairs neither covers.
+fn scatter_rows(mut pairs: Vec<(u32, u32)>) -> (Vec<ScatterRow>, Vec<ScatterRow>, Vec<(u32, u32)>) {
+    // Eight pairs from `at`, ordered by `a`: `a` consecutive, and the evens' and the odds' `b`
+    // each consecutive. Then `[a, b of the evens, b of the odds]`.
+    fn row(p: &[(u32, u32)]) -> Option<ScatterRow> {
+        let p = p.get(..8)?;
+        let (a, e, o) = (p[0].0, p[0].1, p[1].1);
+        (0..8)
+            .all(|i| {
+                let run = if i % 2 == 0 { e } else { o };
+                p[i].0 == a + i as u32 && p[i].1 == run + (i / 2) as u32
+            })
+            .then_some([a, e, o])
+    }
+    fn group(pairs: &[(u32, u32)]) -> (Vec<ScatterRow>, Vec<(u32, u32)>) {
+        let (mut rows, mut rest, mut at) = (Vec::new(), Vec::new(), 0);
+        while at < pairs.len() {
+            if let Some(r) = row(&pairs[at..]) {
+                rows.push(r);
+                at += 8;
+            } else {
+                rest.push(pairs[at]);
+                at += 1;
+            }
+        }
+        (rows, rest)
+    }
+    pairs.sort_unstable();
+    let (split, rest) = group(&pairs);
+    let mut flipped: Vec<(u32, u32)> = rest.into_iter().map(|(s, d)| (d, s)).collect();
+    flipped.sort_unstable();
+    let (merge, rest) = group(&flipped);
+    (
+        split,
+        merge,
+        rest.into_iter().map(|(d, s)| (s, d)).collect(),
+    )
+}
+
 fn conv_plan(
     s: &ConvShape,
     layout: &Layout,
@@ -506,13 +561,24 @@ fn conv_plan(
             hq * hq
         }
     };
-    // The scatter reads and writes unchecked: every index inside its channel. Sorted by
-    // destination, so the writes go forward through the next layer's planes.
+    // The scatter reads and writes unchecked: every index inside its channel. The pairs left
+    // over are sorted by destination, so their writes go forward through the next layer.
     assert!(scatter_src.iter().all(|&i| (i as usize) < src_ch_stride));
     assert!(scatter_dst.iter().all(|&i| (i as usize) < dst_ch_stride));
-    let mut pairs: Vec<(u32, u32)> = scatter_dst.into_iter().zip(scatter_src).collect();
-    pairs.sort_unstable();
-    let (scatter_dst, scatter_src): (Vec<u32>, Vec<u32>) = pairs.into_iter().unzip();
+    let pairs: Vec<(u32, u32)> = scatter_src.into_iter().zip(scatter_dst).collect();
+    let (scatter_split, scatter_merge, mut rest) = scatter_rows(pairs);
+    assert!(scatter_split.iter().all(|&[s, e, o]| {
+        s as usize + 8 <= src_ch_stride
+            && e as usize + 4 <= dst_ch_stride
+            && o as usize + 4 <= dst_ch_stride
+    }));
+    assert!(scatter_merge.iter().all(|&[d, e, o]| {
+        d as usize + 8 <= dst_ch_stride
+            && e as usize + 4 <= src_ch_stride
+            && o as usize + 4 <= src_ch_stride
+    }));
+    rest.sort_unstable_by_key(|&(_, d)| d);
+    let (scatter_src, scatter_dst): (Vec<u32>, Vec<u32>) = rest.into_iter().unzip();
     ConvPlan {
         cin: s.in_channels,
         cout: s.out_channels,
@@ -521,6 +587,8 @@ fn conv_plan(
         kernel,
         bias: layer.bias.clone(),
         tmp: vec![0.0; s.out_channels * src_ch_stride],
+        scatter_split,
+        scatter_merge,
         scatter_src,
         src_ch_stride,
         scatter_dst,
@@ -700,6 +768,78 @@ mod tests {
             }
         }
         assert_eq!(compact, 5);
+    }
+
+    /// The `(src, dst)` moves of a conv plan's scatter, rows expanded, sorted.
+    fn moves(c: &ConvPlan) -> Vec<(u32, u32)> {
+        let mut m: Vec<(u32, u32)> = c
+            .scatter_src
+            .iter()
+            .copied()
+            .zip(c.scatter_dst.iter().copied())
+            .collect();
+        for &[s, e, o] in &c.scatter_split {
+            m.extend((0..8).map(|i| (s + i, if i % 2 == 0 { e } else { o } + i / 2)));
+        }
+        for &[d, e, o] in &c.scatter_merge {
+            m.extend((0..8).map(|i| (if i % 2 == 0 { e } else { o } + i / 2, d + i)));
+        }
+        m.sort_unstable();
+        m
+    }
+
+    #[test]
+    fn the_scatter_rows_move_each_pooled_output_once_and_cover_most_of_pred18() {
+        // Against the plain list of moves the plan had before grouping, for every net and
+        // lane width; and PRED18 at 36 must not fall back to single moves: each pooled row of
+        // 9 is one row of 8 and one move.
+        let mut wide = Arch::pred18(54);
+        wide.conv[0].kernel = 7;
+        wide.conv[0].padding = 3;
+        for arch in [Arch::pred18(36), Arch::pred18(54), Arch::pred18(72), wide] {
+            let model = Model::random(&arch, 3).unwrap();
+            let shapes = arch.conv_shapes();
+            for lanes in [8, 16] {
+                let g = Geometry {
+                    lanes,
+                    spatial_block: 2,
+                };
+                let plan = Plan::new(&model, g);
+                for (n, c) in plan.conv.iter().enumerate() {
+                    let s = &shapes[n];
+                    let layout = Layout::of(s, lanes);
+                    let next = shapes.get(n + 1).map(|t| Layout::of(t, lanes));
+                    let hq = s.pooled_side;
+                    let src = |i: usize, j: usize| -> u32 {
+                        (match c.kernel {
+                            Kernel::Spatial(_) => i * layout.stride + j,
+                            Kernel::Winograd(_) => {
+                                ((i % 2) * 2 + j % 2) * layout.qmax
+                                    + (i / 2) * layout.stride
+                                    + j / 2
+                            }
+                        }) as u32
+                    };
+                    let mut want: Vec<(u32, u32)> = (0..hq * hq)
+                        .filter_map(|p| {
+                            let d = match &next {
+                                Some(l) => l.target(p / hq, p % hq)?,
+                                None => p,
+                            };
+                            Some((src(p / hq, p % hq), d as u32))
+                        })
+                        .collect();
+                    want.sort_unstable();
+                    assert_eq!(moves(c), want, "{arch:?} block {n}, {lanes} lanes");
+                    if arch == Arch::pred18(36) {
+                        // Block 0: 4 windows of 9x9 tiles; block 1: 9 rows of the FC input.
+                        let (rows, single) = (hq * hq / 9, hq * hq / 9);
+                        let grouped = c.scatter_split.len() + c.scatter_merge.len();
+                        assert_eq!((grouped, c.scatter_src.len()), (rows, single), "block {n}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
