@@ -17,6 +17,9 @@ use simd::Simd;
 #[inline(always)]
 unsafe fn forward<S: Simd>(plan: &mut Plan, input: &[f32], out: &mut [f32]) {
     let Plan {
+        input_pixels,
+        input_reach,
+        input_rows,
         input_src,
         input_dst,
         conv,
@@ -24,6 +27,23 @@ unsafe fn forward<S: Simd>(plan: &mut Plan, input: &[f32], out: &mut [f32]) {
         bufs,
     } = plan;
     let first = &mut bufs[0];
+    assert!(input.len() >= *input_pixels && first.len() >= *input_reach);
+    for r in input_rows.iter() {
+        // SAFETY: the plan keeps each row's 16 pixels inside `input_pixels` and its runs
+        // inside `input_reach`; both lengths are asserted above.
+        unsafe {
+            let v = input
+                .as_ptr()
+                .add(r[0] as usize)
+                .cast::<[f32; 16]>()
+                .read_unaligned();
+            let d = first.as_mut_ptr();
+            for run in 0..4 {
+                let to = d.add(r[run + 1] as usize).cast::<[f32; 4]>();
+                to.write_unaligned([v[run], v[run + 4], v[run + 8], v[run + 12]]);
+            }
+        }
+    }
     for (&src, &dst) in input_src.iter().zip(input_dst.iter()) {
         first[dst as usize] = input[src as usize];
     }

@@ -388,7 +388,14 @@ pub(crate) struct Geometry {
 /// Everything the kernels need.
 #[derive(Debug, Clone)]
 pub(crate) struct Plan {
-    /// Input pixel of each entry of `input_dst`.
+    /// Pixels of an input frame.
+    pub input_pixels: usize,
+    /// How far into the first conv input the rows below write.
+    pub input_reach: usize,
+    /// Sixteen consecutive input pixels whose elements `4 m + r` land on four runs `r` of
+    /// four in the first conv input: `[first pixel, start of run 0, ..., start of run 3]`.
+    pub input_rows: Vec<[u32; 5]>,
+    /// Input pixel of each entry of `input_dst` (those no row covers).
     pub input_src: Vec<u32>,
     /// Where in the first conv input each of those pixels goes.
     pub input_dst: Vec<u32>,
@@ -419,15 +426,26 @@ impl Plan {
         );
         bufs.push(vec![0.0; arch.outputs()]);
         let side = arch.input_side;
-        // By destination, so the writes go forward through the planes.
-        let mut pairs: Vec<(u32, u32)> = (0..side * side)
-            .filter_map(|k| {
-                let d = layouts[0].target(k / side, k % side)?;
-                Some((d as u32, k as u32))
-            })
+        // Consecutive input pixels go to the four planes in turn: rows of 16, four to each
+        // plane; the rest one by one, by destination, so the writes go forward.
+        let pairs: Vec<(u32, u32)> = (0..side * side)
+            .filter_map(|k| Some((k as u32, layouts[0].target(k / side, k % side)? as u32)))
             .collect();
-        pairs.sort_unstable();
-        let (input_dst, input_src): (Vec<u32>, Vec<u32>) = pairs.into_iter().unzip();
+        let (input_rows, rest) = if layouts[0].phase == 4 {
+            group_rows::<4, 5>(&pairs)
+        } else {
+            (Vec::new(), pairs)
+        };
+        assert!(input_rows.iter().all(|r| r[0] as usize + 16 <= side * side));
+        let input_reach = input_rows
+            .iter()
+            .flat_map(|r| r[1..].iter().map(|&d| d as usize + 4))
+            .max()
+            .unwrap_or(0);
+        assert!(input_reach <= bufs[0].len());
+        let mut rest: Vec<(u32, u32)> = rest.into_iter().map(|(s, d)| (d, s)).collect();
+        rest.sort_unstable();
+        let (input_dst, input_src): (Vec<u32>, Vec<u32>) = rest.into_iter().unzip();
         let conv = (0..shapes.len())
             .map(|n| conv_plan(&shapes[n], &layouts[n], layouts.get(n + 1), model, n, g))
             .collect();
@@ -446,6 +464,9 @@ impl Plan {
             })
             .collect();
         Self {
+            input_pixels: side * side,
+            input_reach,
+            input_rows,
             input_src,
             input_dst,
             conv,
@@ -463,7 +484,37 @@ fn split(count: usize, max: usize) -> Vec<usize> {
         .collect()
 }
 
-/// Lays out conv block `n`.
+/// Groups `(a, b)` pairs sorted by `a` into rows of `4 W`: `a` consecutive, and element `i`'s
+/// `b` the `i / W`-th of run `i % W` (each run consecutive). A row is `[a, start of run 0, ...,
+/// start of run W - 1]` (`R = W + 1`); pairs no row takes are returned in order.
+fn group_rows<const W: usize, const R: usize>(
+    pairs: &[(u32, u32)],
+) -> (Vec<[u32; R]>, Vec<(u32, u32)>) {
+    assert!(R == W + 1);
+    let row = |p: &[(u32, u32)]| -> Option<[u32; R]> {
+        let p = p.get(..4 * W)?;
+        let mut r = [0; R];
+        r[0] = p[0].0;
+        for w in 0..W {
+            r[w + 1] = p[w].1;
+        }
+        (0..4 * W)
+            .all(|i| p[i].0 == r[0] + i as u32 && p[i].1 == r[i % W + 1] + (i / W) as u32)
+            .then_some(r)
+    };
+    let (mut rows, mut rest, mut at) = (Vec::new(), Vec::new(), 0);
+    while at < pairs.len() {
+        if let Some(r) = row(&pairs[at..]) {
+            rows.push(r);
+            at += 4 * W;
+        } else {
+            rest.push(pairs[at]);
+            at += 1;
+        }
+    }
+    (rows, rest)
+}
+
 /// Eight moves of a scatter: `[start of the consecutive side, start of the evens' run, start
 /// of the odds' run]`.
 type ScatterRow = [u32; 3];
@@ -475,36 +526,11 @@ type ScatterRow = [u32; 3];
 /// come from two windows of `tmp` (`merge`). Returns the split rows, the merge rows and the
 /// pairs neither covers.
 fn scatter_rows(mut pairs: Vec<(u32, u32)>) -> (Vec<ScatterRow>, Vec<ScatterRow>, Vec<(u32, u32)>) {
-    // Eight pairs from `at`, ordered by `a`: `a` consecutive, and the evens' and the odds' `b`
-    // each consecutive. Then `[a, b of the evens, b of the odds]`.
-    fn row(p: &[(u32, u32)]) -> Option<ScatterRow> {
-        let p = p.get(..8)?;
-        let (a, e, o) = (p[0].0, p[0].1, p[1].1);
-        (0..8)
-            .all(|i| {
-                let run = if i % 2 == 0 { e } else { o };
-                p[i].0 == a + i as u32 && p[i].1 == run + (i / 2) as u32
-            })
-            .then_some([a, e, o])
-    }
-    fn group(pairs: &[(u32, u32)]) -> (Vec<ScatterRow>, Vec<(u32, u32)>) {
-        let (mut rows, mut rest, mut at) = (Vec::new(), Vec::new(), 0);
-        while at < pairs.len() {
-            if let Some(r) = row(&pairs[at..]) {
-                rows.push(r);
-                at += 8;
-            } else {
-                rest.push(pairs[at]);
-                at += 1;
-            }
-        }
-        (rows, rest)
-    }
     pairs.sort_unstable();
-    let (split, rest) = group(&pairs);
+    let (split, rest) = group_rows::<2, 3>(&pairs);
     let mut flipped: Vec<(u32, u32)> = rest.into_iter().map(|(s, d)| (d, s)).collect();
     flipped.sort_unstable();
-    let (merge, rest) = group(&flipped);
+    let (merge, rest) = group_rows::<2, 3>(&flipped);
     (
         split,
         merge,
@@ -512,6 +538,7 @@ fn scatter_rows(mut pairs: Vec<(u32, u32)>) -> (Vec<ScatterRow>, Vec<ScatterRow>
     )
 }
 
+/// Lays out conv block `n`.
 fn conv_plan(
     s: &ConvShape,
     layout: &Layout,
@@ -838,6 +865,41 @@ mod tests {
                         assert_eq!((grouped, c.scatter_src.len()), (rows, single), "block {n}");
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_input_rows_put_each_pixel_in_its_place_once() {
+        for arch in [Arch::pred18(36), Arch::pred18(54), Arch::pred18(72)] {
+            let model = Model::random(&arch, 4).unwrap();
+            let g = Geometry {
+                lanes: 8,
+                spatial_block: 2,
+            };
+            let plan = Plan::new(&model, g);
+            let layout = Layout::of(&arch.conv_shapes()[0], 8);
+            let side = arch.input_side;
+            let mut got: Vec<(u32, u32)> = plan
+                .input_src
+                .iter()
+                .copied()
+                .zip(plan.input_dst.iter().copied())
+                .collect();
+            for r in &plan.input_rows {
+                got.extend((0..16).map(|i| (r[0] + i, r[i as usize % 4 + 1] + i / 4)));
+            }
+            got.sort_unstable();
+            let want: Vec<(u32, u32)> = (0..side * side)
+                .map(|k| (k as u32, layout.target(k / side, k % side).unwrap() as u32))
+                .collect();
+            assert_eq!(got, want, "{arch:?}");
+            // Padding 2: pixels 2.. of each row start a plane column; 36 = 2 + 2 * 16 + 2.
+            if side == 36 {
+                assert_eq!(
+                    (plan.input_rows.len(), plan.input_src.len()),
+                    (2 * 36, 4 * 36)
+                );
             }
         }
     }
