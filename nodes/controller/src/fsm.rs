@@ -125,6 +125,11 @@ pub struct FsmParams {
     /// Returns in the prey's sector nearer than this still count as obstacles, in metres;
     /// `(0, 100]`. Default 0.35.
     pub prey_standoff_m: f64,
+    /// How long the prey's sector stays masked after the prey was last seen, in seconds, turned
+    /// by the odometry's yaw since (a body does not vanish when perception misses it for a few
+    /// frames: without the hold a CNN that drops the prey near the goal sees it as an obstacle
+    /// and turns away from it); `[0, 10]`. Default 0 (the sector only while the prey is seen).
+    pub prey_mask_hold_s: f64,
 }
 
 impl Default for FsmParams {
@@ -150,6 +155,7 @@ impl Default for FsmParams {
             avoid_escape_linear_mps: 0.1,
             prey_mask_half_width_deg: 0.0,
             prey_standoff_m: 0.35,
+            prey_mask_hold_s: 0.0,
         }
     }
 }
@@ -237,6 +243,11 @@ impl FsmParams {
             "prey_standoff_m",
             self.prey_standoff_m,
             Bounds::positive(100.0),
+        )?;
+        ParamError::check(
+            "prey_mask_hold_s",
+            self.prey_mask_hold_s,
+            Bounds::closed(0.0, 10.0),
         )?;
         Ok(())
     }
@@ -420,6 +431,8 @@ pub struct Controller {
     stopped: bool,
     /// Which way the prey left the view: +1 left, -1 right; `None` until it is first seen.
     last_seen_direction: Option<f64>,
+    /// The prey's sector when it was last seen, when, and the odometry yaw then.
+    last_sector: Option<(PreySector, Duration, Option<f64>)>,
     state: u8,
 }
 
@@ -443,6 +456,7 @@ impl Controller {
             avoiding: None,
             stopped: true,
             last_seen_direction: None,
+            last_sector: None,
             state: FSM_SAFE_STOP,
         })
     }
@@ -459,7 +473,13 @@ impl Controller {
             .prey
             .filter(|(_, age)| *age <= self.perception_deadline)
             .map(|(prey, _)| prey);
-        let sector = prey.and_then(|p| self.prey_sector(&p));
+        let sector = match prey.and_then(|p| self.prey_sector(&p)) {
+            Some(seen) => {
+                self.last_sector = Some((seen, inputs.now, inputs.odom_yaw_rad));
+                Some(seen)
+            }
+            None => self.held_sector(inputs),
+        };
         let scan = inputs
             .scan
             .filter(|(_, age)| *age <= self.scan_deadline)
@@ -505,6 +525,20 @@ impl Controller {
             stop_reason: StopReason::None,
             nearest_obstacle_m: nearest,
         }
+    }
+
+    /// The sector of the prey last seen, within `prey_mask_hold_s` of then, turned by the yaw
+    /// since when odometry gave both yaws.
+    fn held_sector(&self, inputs: &Inputs) -> Option<PreySector> {
+        let (mut sector, seen, yaw) = self.last_sector?;
+        if inputs.now.saturating_sub(seen).as_secs_f64() > self.fsm.prey_mask_hold_s {
+            return None;
+        }
+        if let (Some(then), Some(now)) = (yaw, inputs.odom_yaw_rad) {
+            // The robot turned by `now - then` to the left: a fixed direction turned right.
+            sector.centre_rad = wrap_angle(sector.centre_rad - (now - then));
+        }
+        Some(sector)
     }
 
     /// The laser sector that is the prey, when it is visible and masking is on.

@@ -667,3 +667,48 @@ fn a_masked_prey_is_approached_where_unmasked_it_stops_the_robot_and_the_standof
     let mut rig = Rig::new(masked);
     assert_eq!(rig.step(left, &obstacle(-20, 0.5)).state, FSM_AVOID);
 }
+
+#[test]
+fn a_lost_prey_stays_masked_for_the_hold_turned_by_the_yaw_since() {
+    let prey = at(SIDE_CENTER, 0.0, Some(2.0));
+    let near = obstacle(0, 0.5);
+    let masked = |hold_s: f64, half_width_deg: f64| FsmParams {
+        prey_mask_half_width_deg: half_width_deg,
+        prey_mask_hold_s: hold_s,
+        ..Default::default()
+    };
+    // No hold: the moment perception drops the prey, its body is an obstacle.
+    let mut rig = Rig::new(masked(0.0, 20.0));
+    assert_eq!(rig.step(prey, &near).state, FSM_APPROACH);
+    assert_eq!(rig.step(gone(), &near).state, FSM_AVOID);
+
+    // A hold of 0.5 s: masked for 0.5 s after the last sighting, an obstacle after.
+    let mut rig = Rig::new(masked(0.5, 20.0));
+    assert_eq!(rig.step(prey, &near).state, FSM_APPROACH);
+    let seen = rig.now;
+    while rig.now + TICK <= seen + Duration::from_millis(500) {
+        let c = rig.step(gone(), &near);
+        assert_ne!(
+            c.state,
+            FSM_AVOID,
+            "{:?} after the sighting",
+            rig.now - seen
+        );
+    }
+    assert_eq!(rig.step(gone(), &near).state, FSM_AVOID);
+
+    // The robot turned 20 degrees to the left since: the prey's sector is now 20 degrees to the
+    // right (scan angle -20), and straight ahead is no longer the prey.
+    for (scan_deg, masked_there) in [(-20, true), (0, false)] {
+        let mut rig = Rig::new(masked(0.5, 10.0));
+        rig.yaw = Some(0.0);
+        assert_eq!(rig.step(prey, &obstacle(80, 5.0)).state, FSM_APPROACH);
+        rig.yaw = Some(20f64.to_radians());
+        let c = rig.step(gone(), &obstacle(scan_deg, 0.5));
+        assert_eq!(
+            c.state == FSM_AVOID,
+            !masked_there,
+            "scan {scan_deg}: {c:?}"
+        );
+    }
+}
