@@ -797,14 +797,23 @@ mod tests {
         assert_eq!(compact, 5);
     }
 
+    /// PRED18 at every input side (Winograd blocks) and at 54 with a 7x7 first block (the
+    /// spatial kernel's layout).
+    fn layout_archs() -> [Arch; 4] {
+        let mut wide = Arch::pred18(54);
+        wide.conv[0].kernel = 7;
+        wide.conv[0].padding = 3;
+        [Arch::pred18(36), Arch::pred18(54), Arch::pred18(72), wide]
+    }
+
+    /// `(a[i], b[i])` for every `i`.
+    fn pairs(a: &[u32], b: &[u32]) -> Vec<(u32, u32)> {
+        a.iter().copied().zip(b.iter().copied()).collect()
+    }
+
     /// The `(src, dst)` moves of a conv plan's scatter, rows expanded, sorted.
     fn moves(c: &ConvPlan) -> Vec<(u32, u32)> {
-        let mut m: Vec<(u32, u32)> = c
-            .scatter_src
-            .iter()
-            .copied()
-            .zip(c.scatter_dst.iter().copied())
-            .collect();
+        let mut m = pairs(&c.scatter_src, &c.scatter_dst);
         for &[s, e, o] in &c.scatter_split {
             m.extend((0..8).map(|i| (s + i, if i % 2 == 0 { e } else { o } + i / 2)));
         }
@@ -820,10 +829,7 @@ mod tests {
         // Against the plain list of moves the plan had before grouping, for every net and
         // lane width; and PRED18 at 36 must not fall back to single moves: each pooled row of
         // 9 is one row of 8 and one move.
-        let mut wide = Arch::pred18(54);
-        wide.conv[0].kernel = 7;
-        wide.conv[0].padding = 3;
-        for arch in [Arch::pred18(36), Arch::pred18(54), Arch::pred18(72), wide] {
+        for arch in layout_archs() {
             let model = Model::random(&arch, 3).unwrap();
             let shapes = arch.conv_shapes();
             for lanes in [8, 16] {
@@ -880,12 +886,7 @@ mod tests {
             let plan = Plan::new(&model, g);
             let layout = Layout::of(&arch.conv_shapes()[0], 8);
             let side = arch.input_side;
-            let mut got: Vec<(u32, u32)> = plan
-                .input_src
-                .iter()
-                .copied()
-                .zip(plan.input_dst.iter().copied())
-                .collect();
+            let mut got = pairs(&plan.input_src, &plan.input_dst);
             for r in &plan.input_rows {
                 got.extend((0..16).map(|i| (r[0] + i, r[i as usize % 4 + 1] + i / 4)));
             }
@@ -906,11 +907,7 @@ mod tests {
 
     #[test]
     fn every_input_pixel_has_its_own_place_inside_its_channel() {
-        // PRED18 (Winograd blocks) and a 7x7 first block (the spatial kernel's layout).
-        let mut wide = Arch::pred18(54);
-        wide.conv[0].kernel = 7;
-        wide.conv[0].padding = 3;
-        for arch in [Arch::pred18(36), Arch::pred18(54), Arch::pred18(72), wide] {
+        for arch in layout_archs() {
             for s in arch.conv_shapes() {
                 let l = Layout::of(&s, 8);
                 let mut seen = std::collections::HashSet::new();
