@@ -580,7 +580,6 @@ impl Tile<'_> {
 
 /// The element-wise products of a block of channels from `co`: `M[co - block start][xi][qv] =
 /// sum over ci of U[xi][ci][co] * V[xi][ci][qv]`.
-#[derive(Clone, Copy)]
 struct Products {
     u: *const f32,
     v: *const f32,
