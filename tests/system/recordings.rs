@@ -425,3 +425,66 @@ fn a_simulated_recording_reads_back_through_the_sensors_readers_with_its_labels(
     assert!(meta["train"]["total"].as_u64().unwrap() > 0, "{meta}");
     assert!(meta["test"]["total"].as_u64().unwrap() > 0, "{meta}");
 }
+
+/// `frames --json --weights W` adds W's 10 probabilities to every input: the inferencer's own
+/// numbers for the input printed beside them. `--weights` without a file runs the shipped ones.
+#[test]
+fn frames_with_weights_gives_each_input_the_cnns_probabilities() {
+    let s = Scratch::new("fweights");
+    let path = synth(&s, "1");
+    let shipped =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pred18.safetensors");
+    let rec = path.to_str().unwrap();
+    let frames = |extra: &[&str]| {
+        let mut args = vec!["frames", rec, "--json", "--max", "12"];
+        args.extend_from_slice(extra);
+        json_lines(&run_ok(&args).stdout)
+    };
+    let given = frames(&["--weights", shipped.to_str().unwrap()]);
+    assert_eq!(given.len(), 12);
+    let model = predator_inferencer::Model::load(&shipped).unwrap();
+    let mut network = predator_inferencer::Inferencer::new(&model);
+    for line in &given {
+        let values: Vec<f32> = line["values"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|row| row.as_array().unwrap().iter())
+            .map(|v| v.as_f64().unwrap() as f32)
+            .collect();
+        let printed: Vec<f32> = line["probabilities"]
+            .as_array()
+            .unwrap_or_else(|| panic!("no probabilities: {line}"))
+            .iter()
+            .map(|v| v.as_f64().unwrap() as f32)
+            .collect();
+        let mut expected = [0.0f32; 10];
+        network.infer(&values, &mut expected).unwrap();
+        assert_eq!(printed.len(), 10);
+        for (p, e) in printed.iter().zip(expected) {
+            assert!((p - e).abs() <= 1e-6, "{printed:?} against {expected:?}");
+        }
+        let sum: f32 = printed.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-4, "{printed:?}");
+    }
+    // The same for `--weights` alone, before another flag or last.
+    for extra in [
+        &["--weights", "--node", "accumulator"][..],
+        &["--weights"][..],
+    ] {
+        let shipped_default = frames(extra);
+        let p = |lines: &[serde_json::Value]| -> Vec<serde_json::Value> {
+            lines.iter().map(|l| l["probabilities"].clone()).collect()
+        };
+        assert_eq!(p(&shipped_default), p(&given), "{extra:?}");
+    }
+    // Without --weights, no network runs.
+    assert!(frames(&[]).iter().all(|l| l.get("probabilities").is_none()));
+    // A weights file that is not one: the error names it.
+    let bad = s.dir.join("not-weights.safetensors");
+    std::fs::write(&bad, b"nonsense").unwrap();
+    let out = run(&["frames", rec, "--json", "--weights", bad.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("not-weights.safetensors"), "{err}");
+}

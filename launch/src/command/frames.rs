@@ -44,10 +44,15 @@ pub struct FramesArgs {
     #[arg(long, value_name = "N")]
     pub max: Option<u64>,
     /// With --json: run this CNN (safetensors) on each input and add its 10 `probabilities`, so
-    /// any tool can compare our forward pass with another (e.g. models/pred18.safetensors).
-    #[arg(long, value_name = "FILE")]
+    /// any tool can compare our forward pass with another. `--weights` without a file (last, or
+    /// before another flag) runs the shipped weights, models/pred18.safetensors of this checkout.
+    #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = SHIPPED_WEIGHTS)]
     pub weights: Option<PathBuf>,
 }
+
+/// The weights `config/sim.toml` runs, where this binary was built from.
+pub const SHIPPED_WEIGHTS: &str =
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../models/pred18.safetensors");
 
 fn params(opts: &FramesArgs) -> anyhow::Result<AccumulatorParams> {
     let Some(path) = &opts.config else {
