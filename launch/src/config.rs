@@ -407,6 +407,8 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
     }
 
     let mut nodes = Vec::with_capacity(raw.nodes.len());
+    // Where each accumulator's `side` and each inferencer's `weights` is, for the check below.
+    let mut cnn_sides = Vec::new();
     // The parsed document keeps file order (serde's map does not): it gives the start order.
     for (key, value) in nodes_table.iter() {
         let node_name: &str = key.get_ref();
@@ -452,6 +454,18 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
                 ));
             }
         }
+        if let NodeKind::Builtin(stage @ ("accumulator" | "inferencer")) = kind {
+            let param = if stage == "accumulator" {
+                "side"
+            } else {
+                "weights"
+            };
+            let at = params_value
+                .and_then(|p| p.get_ref().as_table())
+                .and_then(|t| t.get(param))
+                .map_or(key.span(), |v| v.span());
+            cnn_sides.push((nodes.len(), at, format!("{key_path}.params.{param}")));
+        }
         nodes.push(NodeSpec {
             name: node_name.to_string(),
             kind,
@@ -460,6 +474,8 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
             env: raw_node.env.clone(),
         });
     }
+
+    cnn_sides_agree(&ctx, &nodes, &cnn_sides)?;
 
     Ok(LaunchConfig {
         path: path.to_path_buf(),
@@ -470,6 +486,57 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
         ros_domain,
         share_ros_domain: raw.share_ros_domain,
     })
+}
+
+/// Every inferencer's weights take the side every accumulator makes: otherwise the stage would
+/// refuse each input of the trial. `at` holds, per node, where its `side` or `weights` is.
+fn cnn_sides_agree(
+    ctx: &Ctx<'_>,
+    nodes: &[NodeSpec],
+    at: &[(usize, Range<usize>, String)],
+) -> Result<(), ConfigError> {
+    let param = |index: usize| -> Option<serde_json::Value> {
+        serde_json::from_str::<serde_json::Value>(&nodes[index].params_json).ok()
+    };
+    let mut made = None;
+    for (index, _, key) in at {
+        if nodes[*index].kind != NodeKind::Builtin("accumulator") {
+            continue;
+        }
+        let side = param(*index).and_then(|p| p["side"].as_u64());
+        if let (Some(side), None) = (side, &made) {
+            made = Some((side, key, &nodes[*index].name));
+        }
+    }
+    let Some((side, side_key, accumulator)) = made else {
+        return Ok(());
+    };
+    for (index, span, key) in at {
+        if nodes[*index].kind != NodeKind::Builtin("inferencer") {
+            continue;
+        }
+        let Some(weights) = param(*index).and_then(|p| p["weights"].as_str().map(PathBuf::from))
+        else {
+            continue;
+        };
+        // The file was checked whole with the node's parameters: it loads.
+        let Ok(model) = predator_inferencer::Model::load(&weights) else {
+            continue;
+        };
+        let takes = model.arch().input_side;
+        if takes as u64 != side {
+            return Err(ctx.at(
+                span.clone(),
+                key,
+                format!(
+                    "{} takes {takes}x{takes} inputs; the accumulator `{accumulator}` makes \
+                     {side}x{side} (`{side_key}`)",
+                    weights.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The top-level `ros_domain_id`: a domain id, or `"per-instance"`.

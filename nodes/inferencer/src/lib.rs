@@ -60,4 +60,4 @@ pub use model::{Layer, Model, ModelError, ModelInfo, SplitMix64};
 pub use onnx::{export_onnx, OnnxError};
 pub use reference::InferError;
 pub use safetensors::{LoadError, SaveError};
-pub use stage::{InferencerParams, IsaChoice, Stage};
+pub use stage::{InferencerParams, IsaChoice, Stage, StageError};

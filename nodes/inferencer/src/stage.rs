@@ -6,6 +6,7 @@ use predator_messages::{CnnInput, CnnOutput, Stamp, CNN_OUTPUTS};
 use predator_runtime::{ParamError, StageParams};
 use serde::{Deserialize, Serialize};
 
+use crate::arch::fc_name;
 use crate::{Inferencer, Isa, Model};
 
 /// Which kernels run.
@@ -29,8 +30,10 @@ pub enum IsaChoice {
 pub struct InferencerParams {
     /// The weights (safetensors with the architecture in its metadata), relative to the launch
     /// config's folder. Default `../models/pred18.safetensors` (the shipped weights, from
-    /// `config/`). Checked whole when the config is: a missing, truncated or mismatched file is
-    /// one error naming the file and the tensor, before anything starts.
+    /// `config/`). Checked whole when the config is: a missing, truncated or mismatched file, or
+    /// one whose last layer does not make the 10 classes of `cnn/output`, is one error naming the
+    /// file and the tensor, before anything starts (and `predator check` refuses weights whose
+    /// input side is not the one the config's accumulator makes).
     pub weights: PathBuf,
     /// The kernels: `auto` (default), `avx512`, `avx2` or `portable`.
     pub isa: IsaChoice,
@@ -65,10 +68,13 @@ impl InferencerParams {
         }
     }
 
-    /// Loads and checks the weights.
+    /// Loads and checks the weights, and that the stage can publish what they make.
     pub fn load(&self) -> Result<Model, ParamError> {
-        Model::load(&self.weights)
-            .map_err(|e| ParamError::unusable("weights", self.weights.display(), e))
+        let unusable = |e: StageError| ParamError::unusable("weights", self.weights.display(), e);
+        let model = Model::load(&self.weights)
+            .map_err(|e| ParamError::unusable("weights", self.weights.display(), e))?;
+        check_outputs(&model).map_err(unusable)?;
+        Ok(model)
     }
 }
 
@@ -82,6 +88,36 @@ impl StageParams for InferencerParams {
     fn validate(&self) -> Result<(), ParamError> {
         self.isa().map(drop)
     }
+}
+
+/// Why the stage cannot run a network.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum StageError {
+    /// The last layer does not make the 10 classes that `cnn/output` carries.
+    #[error(
+        "tensor {tensor}: {outputs} outputs, the stage publishes {CNN_OUTPUTS} (L/C/R x S/M/XL, N)"
+    )]
+    Outputs {
+        /// The last layer's weight tensor.
+        tensor: String,
+        /// Its output count.
+        outputs: usize,
+    },
+    /// The instruction set asked for is not this CPU's.
+    #[error(transparent)]
+    Isa(#[from] crate::IsaError),
+}
+
+fn check_outputs(model: &Model) -> Result<(), StageError> {
+    let arch = model.arch();
+    if arch.outputs() == CNN_OUTPUTS {
+        return Ok(());
+    }
+    Err(StageError::Outputs {
+        tensor: format!("{}.weight", fc_name(arch.fc.len().saturating_sub(1))),
+        outputs: arch.outputs(),
+    })
 }
 
 /// A CNN input the network cannot take.
@@ -113,8 +149,9 @@ impl std::fmt::Debug for Stage {
 }
 
 impl Stage {
-    /// The network of `model` on `isa`.
-    pub fn new(model: &Model, isa: Isa) -> Result<Self, crate::IsaError> {
+    /// The network of `model` on `isa`; its last layer must make the 10 classes.
+    pub fn new(model: &Model, isa: Isa) -> Result<Self, StageError> {
+        check_outputs(model)?;
         Ok(Self {
             inferencer: Inferencer::with_isa(model, isa)?,
             side: model.arch().input_side,
@@ -140,7 +177,7 @@ impl Stage {
         let start = std::time::Instant::now();
         self.inferencer
             .infer(values, &mut probabilities)
-            .expect("the input has the network's size");
+            .expect("the input has the network's size and the network 10 outputs (checked at new)");
         let inference_us = start.elapsed().as_micros().min(u128::from(u32::MAX)) as u32;
         Ok(CnnOutput {
             stamp: Stamp::default(),
@@ -212,6 +249,34 @@ mod tests {
         .unwrap_err();
         assert_eq!(e.parameter(), "weights");
         assert!(e.to_string().contains("w.safetensors"), "{e}");
+        let _ = std::fs::remove_dir_all(path.parent().unwrap());
+    }
+
+    #[test]
+    fn weights_without_the_ten_classes_are_refused_at_resolve_naming_the_file_and_tensor() {
+        // jAER's steering nets end in 4 outputs: the family runs them, the stage cannot
+        // publish them (cnn/output holds PRED18's 10 classes).
+        let mut arch = Arch::pred18(36);
+        arch.fc.last_mut().unwrap().out_features = 4;
+        let model = Model::random(&arch, 1).unwrap();
+        let path = weights("outputs", &model);
+        let e = InferencerParams {
+            weights: path.clone(),
+            ..InferencerParams::default()
+        }
+        .resolve(Path::new("."))
+        .unwrap_err();
+        assert_eq!(e.parameter(), "weights");
+        let text = format!("{e} {}", std::error::Error::source(&e).unwrap());
+        assert!(text.contains("w.safetensors"), "{text}");
+        assert!(
+            text.contains("fc2.weight") && text.contains("4 outputs"),
+            "{text}"
+        );
+        assert!(matches!(
+            Stage::new(&model, Isa::Portable),
+            Err(StageError::Outputs { outputs: 4, .. })
+        ));
         let _ = std::fs::remove_dir_all(path.parent().unwrap());
     }
 
