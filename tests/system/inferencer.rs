@@ -155,16 +155,7 @@ fn the_model_tools_run_as_commands() {
     );
 
     // eval on a labelled recording (the synthetic scene with APS frames and its labels).
-    let rec = s.dir.join("scene.aedat");
-    run_ok(&[
-        "recording",
-        "synth",
-        rec.to_str().unwrap(),
-        "--seconds",
-        "2",
-        "--aps-hz",
-        "20",
-    ]);
+    let rec = crate::recordings::synth_with(&s, "2", "20");
     let plots = s.dir.join("plots");
     let out = run_ok(&[
         "eval",

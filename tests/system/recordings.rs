@@ -9,7 +9,7 @@ pub(crate) fn synth(s: &Scratch, seconds: &str) -> std::path::PathBuf {
     synth_with(s, seconds, "0")
 }
 
-fn synth_with(s: &Scratch, seconds: &str, aps_hz: &str) -> std::path::PathBuf {
+pub(crate) fn synth_with(s: &Scratch, seconds: &str, aps_hz: &str) -> std::path::PathBuf {
     let path = s.dir.join("scene.aedat");
     run_ok(&[
         "recording",

@@ -231,6 +231,16 @@ mod tests {
         );
     }
 
+    /// Why resolving parameters naming `path` fails.
+    fn resolve_err(path: &Path) -> ParamError {
+        InferencerParams {
+            weights: path.to_path_buf(),
+            ..InferencerParams::default()
+        }
+        .resolve(Path::new("."))
+        .unwrap_err()
+    }
+
     #[test]
     fn resolve_checks_the_weights_file_and_names_it() {
         let path = weights("ok", &Model::random(&Arch::pred18(36), 1).unwrap());
@@ -241,12 +251,7 @@ mod tests {
         p.resolve(path.parent().unwrap()).unwrap();
         assert!(p.weights.is_absolute());
         std::fs::write(&path, b"not safetensors").unwrap();
-        let e = InferencerParams {
-            weights: path.clone(),
-            ..InferencerParams::default()
-        }
-        .resolve(Path::new("."))
-        .unwrap_err();
+        let e = resolve_err(&path);
         assert_eq!(e.parameter(), "weights");
         assert!(e.to_string().contains("w.safetensors"), "{e}");
         let _ = std::fs::remove_dir_all(path.parent().unwrap());
@@ -260,12 +265,7 @@ mod tests {
         arch.fc.last_mut().unwrap().out_features = 4;
         let model = Model::random(&arch, 1).unwrap();
         let path = weights("outputs", &model);
-        let e = InferencerParams {
-            weights: path.clone(),
-            ..InferencerParams::default()
-        }
-        .resolve(Path::new("."))
-        .unwrap_err();
+        let e = resolve_err(&path);
         assert_eq!(e.parameter(), "weights");
         let text = format!("{e} {}", std::error::Error::source(&e).unwrap());
         assert!(text.contains("w.safetensors"), "{text}");
