@@ -488,8 +488,8 @@ pub fn parse(path: &Path, text: &str) -> Result<LaunchConfig, ConfigError> {
     })
 }
 
-/// Every inferencer's weights take the side every accumulator makes: otherwise the stage would
-/// refuse each input of the trial. `at` holds, per node, where its `side` or `weights` is.
+/// Every inferencer's weights take the side the (first) accumulator makes: otherwise the stage
+/// would refuse each input of the trial. `at` holds, per node, where its `side` or `weights` is.
 fn cnn_sides_agree(
     ctx: &Ctx<'_>,
     nodes: &[NodeSpec],

@@ -70,10 +70,11 @@ impl InferencerParams {
 
     /// Loads and checks the weights, and that the stage can publish what they make.
     pub fn load(&self) -> Result<Model, ParamError> {
-        let unusable = |e: StageError| ParamError::unusable("weights", self.weights.display(), e);
-        let model = Model::load(&self.weights)
-            .map_err(|e| ParamError::unusable("weights", self.weights.display(), e))?;
-        check_outputs(&model).map_err(unusable)?;
+        let unusable = |e: Box<dyn std::error::Error + Send + Sync>| {
+            ParamError::unusable("weights", self.weights.display(), e)
+        };
+        let model = Model::load(&self.weights).map_err(|e| unusable(e.into()))?;
+        check_outputs(&model).map_err(|e| unusable(e.into()))?;
         Ok(model)
     }
 }
