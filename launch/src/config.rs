@@ -519,11 +519,11 @@ fn cnn_sides_agree(
         else {
             continue;
         };
-        // The file was checked whole with the node's parameters: it loads.
-        let Ok(model) = predator_inferencer::Model::load(&weights) else {
+        // The file was checked whole with the node's parameters: its header is enough here.
+        let Ok(arch) = predator_inferencer::read_arch(&weights) else {
             continue;
         };
-        let takes = model.arch().input_side;
+        let takes = arch.input_side;
         if takes as u64 != side {
             return Err(ctx.at(
                 span.clone(),

@@ -59,5 +59,5 @@ pub use jaer::{import_jaer_xml, JaerError};
 pub use model::{Layer, Model, ModelError, ModelInfo, SplitMix64};
 pub use onnx::{export_onnx, OnnxError};
 pub use reference::InferError;
-pub use safetensors::{LoadError, SaveError};
+pub use safetensors::{read_arch, LoadError, SaveError};
 pub use stage::{InferencerParams, IsaChoice, Stage, StageError};

@@ -227,10 +227,39 @@ impl Model {
     }
 }
 
-/// Parses safetensors bytes read from `path` (named in the errors).
-pub fn parse(path: &Path, bytes: &[u8]) -> Result<Model, LoadError> {
+/// The architecture in a weights file's metadata, from its header alone: the tensors are
+/// neither read nor checked ([`Model::load`] does that).
+pub fn read_arch(path: impl AsRef<Path>) -> Result<Arch, LoadError> {
+    use std::io::Read;
+    let path = path.as_ref();
+    let io = |source| LoadError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    let mut bytes = Vec::new();
+    let mut size = file.take(8);
+    size.read_to_end(&mut bytes).map_err(io)?;
+    let header_len = match bytes.get(..8) {
+        Some(b) => u64::from_le_bytes(b.try_into().unwrap_or_default()),
+        None => 0,
+    };
+    size.into_inner()
+        .take(header_len.min(MAX_HEADER_BYTES))
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    header(path, &bytes, len).map(|(_, arch, _)| arch)
+}
+
+/// The header at the start of `bytes`, of a file of `len` bytes at `path` (named in the
+/// errors): its entries, the architecture it holds, and where the tensor data begins.
+fn header(
+    path: &Path,
+    bytes: &[u8],
+    len: u64,
+) -> Result<(BTreeMap<String, Value>, Arch, usize), LoadError> {
     let p = || path.to_owned();
-    let len = bytes.len() as u64;
     let Some(size) = bytes.get(..8) else {
         return Err(LoadError::TruncatedHeader {
             path: p(),
@@ -241,7 +270,7 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Model, LoadError> {
     let mut size_bytes = [0u8; 8];
     size_bytes.copy_from_slice(size);
     let header_len = u64::from_le_bytes(size_bytes);
-    if header_len > MAX_HEADER_BYTES || 8 + header_len > len {
+    if header_len > MAX_HEADER_BYTES || 8 + header_len > len.min(bytes.len() as u64) {
         return Err(LoadError::TruncatedHeader {
             path: p(),
             len,
@@ -251,7 +280,6 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Model, LoadError> {
     let header_end = 8 + header_len as usize;
     let header: BTreeMap<String, Value> = serde_json::from_slice(&bytes[8..header_end])
         .map_err(|source| LoadError::Header { path: p(), source })?;
-    let data = &bytes[header_end..];
     let key = ARCH_METADATA_KEY;
     let arch_text = header
         .get("__metadata__")
@@ -265,6 +293,14 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Model, LoadError> {
     })?;
     arch.validate()
         .map_err(|source| LoadError::Arch { path: p(), source })?;
+    Ok((header, arch, header_end))
+}
+
+/// Parses safetensors bytes read from `path` (named in the errors).
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<Model, LoadError> {
+    let p = || path.to_owned();
+    let (header, arch, header_end) = self::header(path, bytes, bytes.len() as u64)?;
+    let data = &bytes[header_end..];
     let expected = arch.tensors();
     if let Some(extra) = header
         .keys()

@@ -159,3 +159,32 @@ fn a_file_without_architecture_or_with_other_dtypes_or_tensors_is_refused() {
         LoadError::Header { .. }
     ));
 }
+
+#[test]
+fn read_arch_takes_the_architecture_from_the_header_alone() {
+    let dir = TempDir::new("readarch");
+    let path = dir.join("w.safetensors");
+    let mut arch = Arch::pred18(54);
+    arch.fc[0].out_features = 50;
+    let bytes = Model::random(&arch, 2).expect("model").to_safetensors();
+    // Tensor data cut short: the model does not load, the header still gives the arch.
+    std::fs::write(&path, &bytes[..bytes.len() - 100]).expect("write");
+    assert!(Model::load(&path).is_err());
+    assert_eq!(predator_inferencer::read_arch(&path).expect("arch"), arch);
+    // A file that ends inside the header, and one with no file at all, are errors naming it.
+    std::fs::write(&path, &bytes[..40]).expect("write");
+    let e = predator_inferencer::read_arch(&path).expect_err("truncated");
+    assert!(
+        matches!(e, LoadError::TruncatedHeader { len: 40, .. }),
+        "{e}"
+    );
+    std::fs::write(&path, &bytes[..5]).expect("write");
+    let e = predator_inferencer::read_arch(&path).expect_err("truncated");
+    assert!(
+        matches!(e, LoadError::TruncatedHeader { needed: 8, .. }),
+        "{e}"
+    );
+    let missing = dir.join("none.safetensors");
+    let e = predator_inferencer::read_arch(&missing).expect_err("missing");
+    assert!(e.to_string().contains("none.safetensors"), "{e}");
+}
